@@ -1,0 +1,1 @@
+"""Material extrusion: toolpaths from the SDF, gradient-informed G-code, serial sender."""

@@ -1,0 +1,1 @@
+"""Slicer projects (.3mf) for PrusaSlicer and OrcaSlicer with per-region settings from fields."""
