@@ -173,8 +173,11 @@ class InkjetRun:
         written = [f.name for f in files]
         if options.gcvf:
             tick = time.perf_counter()
+            background = tuple(int(v) for v in palette_rgba(plan.materials)[0])
             archive = write_gcvf(folder / "print.gcvf", files, plan.printer, options.mode,
-                                 [(m, int(counts[i + 1])) for i, m in enumerate(plan.materials)])
+                                 [(m, int(counts[i + 1])) for i, m in enumerate(plan.materials)],
+                                 prefix=options.prefix, background=background,
+                                 preview_voxel_mm=None if plan.printable else plan.grid.voxel)
             self.timings["gcvf_s"] = time.perf_counter() - tick
             written.append(archive.name)
         self.timings.update(encode_s=writer.encode_seconds, write_s=writer.write_seconds,

@@ -60,8 +60,10 @@ def test_gcvf_config_parses(bar_stack):
     with zipfile.ZipFile(out / "print.gcvf") as archive:
         config = ET.fromstring(archive.read("ConfigFile.xml"))
         pngs = [n for n in archive.namelist() if n.endswith(".png")]
-    assert config.findtext("XDpi") == "600" and config.findtext("YDpi") == "300"
-    assert config.findtext("SliceThicknessNanoMeter") == "27000"
+    # VOXEL is 4 x 2 x 2 printer cells: a preview, archived at its own resolution and marked not printable
+    assert config.findtext("Resolution/XDpi") == "150" and config.findtext("Resolution/YDpi") == "150"
+    assert config.findtext("Resolution/SliceThicknessNanoMeter") == "54000"
+    assert config.findtext("CreationMode") == "PREVIEW_NOT_PRINTABLE"
     assert config.findtext("MaxNumberOfColors") == "6" and len(pngs) == len(labels)
     voxel_counts = {m.findtext("Name"): int(m.findtext("VoxelCount")) for m in config.iter("Material")}
     assert voxel_counts["Agilus30Clear"] == int((labels == 1).sum())

@@ -245,15 +245,15 @@ def test_gcvf_archive_and_config(tmp_path, mode, thickness, colours):
     archive_path = write_gcvf(tmp_path / "job.gcvf", paths, printer, mode,
                               list(zip(materials, writer.voxel_counts[1:], strict=True)))
     with zipfile.ZipFile(archive_path) as archive:
-        assert sorted(archive.namelist()) == sorted(["ConfigFile.xml"] + [p.name for p in paths])
-        assert archive.read(paths[0].name) == paths[0].read_bytes()
+        assert sorted(archive.namelist()) == sorted(["ConfigFile.xml"] + [f"slice_{k}.png" for k in range(len(paths))])
+        assert archive.read("slice_0.png") == paths[0].read_bytes()
         root = ET.fromstring(archive.read("ConfigFile.xml"))
-    assert (root.findtext("XDpi"), root.findtext("YDpi")) == ("600", "300")
-    assert root.findtext("SliceThicknessNanoMeter") == str(thickness)
+    assert (root.findtext("Resolution/XDpi"), root.findtext("Resolution/YDpi")) == ("600", "300")
+    assert root.findtext("Resolution/SliceThicknessNanoMeter") == str(thickness)
     assert root.findtext("MaxNumberOfColors") == str(colours)
     entries = root.find("MaterialList").findall("Material")
     assert [e.findtext("Name") for e in entries] == ["VeroCyan", "Agilus30Clear", "VeroBlack"]
-    assert entries[0].findtext("RGBA") == "0,90,158,255"
+    assert entries[0].findtext("RGBA") == "0 90 158 255"
     assert [int(e.findtext("VoxelCount")) for e in entries] == writer.voxel_counts[1:].tolist()
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from wfab.compilers.inkjet.gcvf import write_gcvf
 from wfab.compilers.inkjet.materials import Material, MaterialLibrary, palette_for
@@ -148,7 +149,7 @@ def test_gcvf_without_slices_or_with_too_many_materials(tmp_path, j750):
 
 def test_gcvf_unwritable(tmp_path, j750):
     slice_file = tmp_path / "s_00000.png"
-    slice_file.write_bytes(b"png")
+    Image.new("RGBA", (4, 3)).save(slice_file)
     cyan = MaterialLibrary.builtin().get("VeroCyan")
     with pytest.raises(OutputError, match="cannot write GCVF archive"):
         write_gcvf(tmp_path / "missing" / "a.gcvf", [slice_file], j750, None, [(cyan, 1)])
