@@ -10,27 +10,9 @@ import warp as wp
 from wfab.ir import Node
 
 from .codegen import AttrRequest, Program, lower
+from .device import init_warp
 from .module_cache import load_generated
 from .render import render_module
-
-wp.config.quiet = True
-_INIT_LOCK = threading.Lock()
-_INITIALISED = False
-
-
-def init_warp() -> None:
-    """Initialise Warp once per process (quietly)."""
-    global _INITIALISED
-    with _INIT_LOCK:
-        if not _INITIALISED:
-            wp.init()
-            _INITIALISED = True
-
-
-def default_device() -> str:
-    """``cuda:0`` when CUDA is available, else ``cpu``."""
-    init_warp()
-    return "cuda:0" if wp.is_cuda_available() else "cpu"
 
 
 def _wrap(array: np.ndarray, dtype, device: str):

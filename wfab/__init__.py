@@ -76,7 +76,19 @@ from .geometry import (
 from .gradients import boundary, cylindrical, linear, periodic, radial, spherical
 from .resolver import resolve
 from .sampled import SampledShape, height_map, image_plate, mesh, threshold, volume
-from .sampling import Grid, GridSlab, SampleResult, require_defined, sample, sample_grid
+from .sampling import (
+    Grid,
+    GridSlab,
+    LayerGrid,
+    LayerSample,
+    PolylineSample,
+    SampleResult,
+    require_defined,
+    sample,
+    sample_grid,
+    sample_layers,
+    sample_polyline,
+)
 from .table_nd import LookupNDModel, TableND, lookupnd
 from .translation import TranslationModel, check_defined, translate
 
@@ -102,6 +114,7 @@ __all__ = [
     "cone", "constant", "cos", "cylinder", "cylindrical", "declare_attribute", "diamond", "difference",
     "ellipsoid", "exp", "field", "floor", "fract", "fractions", "gyroid", "intersection", "length", "lerp",
     "linear", "log", "log10", "max", "min", "periodic", "plane", "pow", "radial", "require_defined",
-    "rounded_box", "sample", "sample_grid", "schwarz_p", "sign", "sin", "smoothstep", "sphere", "spherical",
+    "rounded_box", "sample", "sample_grid", "sample_layers", "sample_polyline",
+    "LayerGrid", "LayerSample", "PolylineSample", "schwarz_p", "sign", "sin", "smoothstep", "sphere", "spherical",
     "sqrt", "tan", "torus", "union", "vec3", "vec4", "where",
 ]

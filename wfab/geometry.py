@@ -259,3 +259,13 @@ def intersection(*shapes: Shape, k: float = 0.0, resolvers: Mapping[str, Resolve
 def difference(base: Shape, *cutters: Shape, k: float = 0.0) -> Shape:
     """``base`` minus every cutter; attributes come from ``base`` only."""
     return _boolean("difference", (base, *cutters), k, None)
+
+
+def root_node(design) -> Node:
+    """The geometry node of a design given as a :class:`Shape` or a :class:`Node`."""
+    if isinstance(design, Shape):
+        return design.node
+    if isinstance(design, Node):
+        return design
+    raise DesignError(f"expected a design (wf shape), got {type(design).__name__}",
+                      hint="build one with wf.box(...), wf.sphere(...), ...")

@@ -280,11 +280,12 @@ class Reference:
 
 def evaluate(design, points, attributes=None):
     """Reference evaluation: (sdf (N,), {name: values}, {name: defined}) in float64."""
-    from .sampling import _root, attribute_requests
+    from .geometry import root_node
+    from .sampling import attribute_requests
 
     requests = attribute_requests(design, attributes)
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    sdf, values = Reference(requests).geometry(_root(design), p, 0.0, [r.key for r in requests])
+    sdf, values = Reference(requests).geometry(root_node(design), p, 0.0, [r.key for r in requests])
     out_values, out_defined = {}, {}
     for r in requests:
         vals, defined = values.get(r.key, (np.zeros((len(p), r.width)), np.zeros(len(p), bool)))

@@ -368,10 +368,11 @@ register_geometry_op("translate_attrs", _lower_translate, _reference_translate)
 def raise_if_out_of_range(design, name: str, point) -> None:
     """Re-evaluate ``point`` (mm) with the numpy reference; raise OutOfRangeError if a translation with
     policy ``error`` rejects an input there (naming the value, the range, the model and the point)."""
+    from .geometry import root_node
     from .reference import Reference
-    from .sampling import _root, attribute_requests
+    from .sampling import attribute_requests
 
-    root = _root(design)
+    root = root_node(design)
     if not any(node.op == "translate_attrs" for node in root.walk()):
         return
     requests = attribute_requests(root, [name])

@@ -20,6 +20,7 @@ from wfab.compilers.inkjet.materials import Material, MaterialLibrary, palette_f
 from wfab.compilers.inkjet.options import COARSE_CELLS, DITHERS, InkjetOptions
 from wfab.compilers.inkjet.printers import PrinterProfile, load_printer, validate_voxel
 from wfab.errors import PlanError
+from wfab.kernels.device import resolve_device
 from wfab.sampling import WARP_DIM_LIMIT, Grid, attribute_requests
 
 PNG_BYTES_PER_PIXEL = 1.2  # conservative compressed size of a two-material RGBA slice, bytes per pixel
@@ -123,8 +124,6 @@ def _check_disk(out: Path | None, grid: Grid, options: InkjetOptions) -> int:
 
 def make_plan(design, options: InkjetOptions, out: Path | None = None) -> InkjetPlan:
     """Validate an inkjet compile of ``design`` and decide its grid, materials and device."""
-    from wfab.kernels.launch import default_device
-
     if options.dither not in DITHERS:
         raise PlanError(f"unknown dither {options.dither!r}", "inkjet options", f"choose one of {', '.join(DITHERS)}")
     if options.min_slices < 0:
@@ -137,7 +136,6 @@ def make_plan(design, options: InkjetOptions, out: Path | None = None) -> Inkjet
     color = uses_color(design, options)
     attribute = "color_rgba" if color else "volume_fractions"
     materials = _materials(design, attribute, color, printer, options)
-    device = default_device() if options.device in (None, "auto") else options.device
-    device = "cuda:0" if device == "cuda" else device
+    device = resolve_device(options.device)
     estimate = _check_disk(out, grid, options)
     return InkjetPlan(design, options, printer, grid, attribute, color, materials, device, printable, estimate)

@@ -16,7 +16,8 @@ from wfab.compilers.inkjet.planning import InkjetPlan
 from wfab.compilers.inkjet.scanlines import ScanlineFilter
 from wfab.kernels.allocate.blue_noise import BlueNoiseAllocator
 from wfab.kernels.codegen import lower
-from wfab.kernels.launch import init_warp, slab_inputs
+from wfab.kernels.device import init_warp
+from wfab.kernels.launch import slab_inputs
 from wfab.kernels.module_cache import load_generated
 from wfab.sampling import attribute_requests
 
