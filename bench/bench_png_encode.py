@@ -20,7 +20,7 @@ import time
 import numpy as np
 from PIL import Image
 
-from wfab.compilers.inkjet.png_stack import (
+from wfab.compilers.shared.png_stack import (
     SliceStackWriter,
     available_compressors,
     encode_slice,

@@ -17,14 +17,14 @@ from pathlib import Path
 import numpy as np
 
 from wfab.compilers.base import Compiler, Manifest, Progress, no_progress, register_compiler
-from wfab.compilers.inkjet.fidelity import ColorFidelity, FidelityAccumulator, format_report
 from wfab.compilers.inkjet.fused_kernel import UNDEFINED_LABEL
 from wfab.compilers.inkjet.gcvf import write_gcvf
-from wfab.compilers.inkjet.materials import palette_rgba
 from wfab.compilers.inkjet.options import InkjetOptions
 from wfab.compilers.inkjet.planning import InkjetPlan, make_plan, uses_color
-from wfab.compilers.inkjet.png_stack import SliceStackWriter
 from wfab.compilers.inkjet.slab_kernel import TILE, InkjetKernel, SlabOutput
+from wfab.compilers.shared.fidelity import ColorFidelity, FidelityAccumulator, format_report
+from wfab.compilers.shared.materials import palette_rgba
+from wfab.compilers.shared.png_stack import SliceStackWriter
 from wfab.compilers.staging import staged_output
 from wfab.sampling import require_defined
 

@@ -8,20 +8,19 @@ from the build plate up; image column ``i`` is world +x (left to right); image r
 
 from __future__ import annotations
 
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from wfab.analysis import attribute_catalog
 from wfab.compilers.inkjet.color import COLOR_MATERIALS
-from wfab.compilers.inkjet.materials import Material, MaterialLibrary, palette_for
 from wfab.compilers.inkjet.options import COARSE_CELLS, DITHERS, InkjetOptions
 from wfab.compilers.inkjet.printers import PrinterProfile, load_printer, validate_voxel
+from wfab.compilers.shared.materials import Material, MaterialLibrary, palette_for
+from wfab.compilers.shared.preflight import check_free_space, check_grid
 from wfab.errors import PlanError
 from wfab.kernels.device import resolve_device
-from wfab.sampling import WARP_DIM_LIMIT, Grid, attribute_requests
+from wfab.kernels.grid import Grid
+from wfab.kernels.sampling import attribute_requests
 
 PNG_BYTES_PER_PIXEL = 1.2  # conservative compressed size of a two-material RGBA slice, bytes per pixel
 
@@ -85,17 +84,6 @@ def _voxel(printer: PrinterProfile, options: InkjetOptions) -> tuple[tuple[float
     return voxel, all(c == 1 for c in cells)
 
 
-def _check_grid(grid: Grid, printer: PrinterProfile) -> None:
-    nx, ny, nz = grid.shape
-    if max(nx, ny, nz) > WARP_DIM_LIMIT or nx * ny > WARP_DIM_LIMIT:
-        raise PlanError(f"grid {grid.shape} voxels exceeds Warp's per-dimension limit ({WARP_DIM_LIMIT})",
-                        "inkjet grid", "use a coarser voxel or split the design")
-    size = np.array(grid.shape) * np.array(grid.voxel)
-    if np.any(size > np.array(printer.tray_mm) + 1e-6):
-        raise PlanError(f"the design's box {size.round(2).tolist()} mm does not fit the {printer.name} tray "
-                        f"{list(printer.tray_mm)} mm", "inkjet grid", "scale the design down or split it")
-
-
 def _materials(design, attribute: str, color: bool, printer: PrinterProfile, options: InkjetOptions):
     library = MaterialLibrary.builtin()
     if options.material_library:
@@ -112,13 +100,7 @@ def _check_disk(out: Path | None, grid: Grid, options: InkjetOptions) -> int:
     nx, ny, nz = grid.shape
     estimate = int(nx * ny * max(nz, options.min_slices) * PNG_BYTES_PER_PIXEL * (2 if options.gcvf else 1))
     if out is not None:
-        parent = Path(out).absolute().parent
-        while not parent.exists():
-            parent = parent.parent
-        free = shutil.disk_usage(parent).free
-        if estimate > free:
-            raise PlanError(f"the slices need about {estimate / 1e9:.2f} GB but {parent} has "
-                            f"{free / 1e9:.2f} GB free", str(out), "free disk space or choose another folder")
+        check_free_space(out, estimate)
     return estimate
 
 
@@ -132,7 +114,7 @@ def make_plan(design, options: InkjetOptions, out: Path | None = None) -> Inkjet
     printer.mode(options.mode)
     voxel, printable = _voxel(printer, options)
     grid = Grid.covering(design, voxel)
-    _check_grid(grid, printer)
+    check_grid(grid, "inkjet grid", printer.tray_mm, printer.name)
     color = uses_color(design, options)
     attribute = "color_rgba" if color else "volume_fractions"
     materials = _materials(design, attribute, color, printer, options)

@@ -1,5 +1,5 @@
 """PNG scanlines prepared where the labels are (on the GPU for CUDA compiles): palette lookup, row flip and
-the Sub filter, byte for byte what :func:`wfab.compilers.inkjet.png_stack.filtered_rows` computes, so the
+the Sub filter, byte for byte what :func:`wfab.compilers.shared.png_stack.filtered_rows` computes, so the
 host's encoder threads only deflate. Layout: ``rows[k, r]`` is image row ``r`` of layer ``k``; byte 0 is
 the filter type (1, Sub), then RGBA bytes minus the pixel to the left (mod 256).
 """

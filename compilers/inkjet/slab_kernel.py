@@ -11,9 +11,9 @@ import warp as wp
 
 from wfab.compilers.inkjet.color import ColorModel
 from wfab.compilers.inkjet.fused_kernel import BLUE_NOISE, FRACTIONS_ONLY, STOCHASTIC, render_inkjet_module
-from wfab.compilers.inkjet.materials import palette_rgba
 from wfab.compilers.inkjet.planning import InkjetPlan
 from wfab.compilers.inkjet.scanlines import ScanlineFilter
+from wfab.compilers.shared.materials import palette_rgba
 from wfab.kernels.allocate.blue_noise import BlueNoiseAllocator
 from wfab.kernels.codegen import lower
 from wfab.kernels.device import init_warp

@@ -11,6 +11,7 @@ import warp as wp
 from scipy.optimize import minimize
 
 from wfab.compilers.inkjet import color
+from wfab.compilers.shared import colour as colour_maths
 from wfab.errors import DesignError, VolumeReadError
 
 wp.config.quiet = True
@@ -40,7 +41,7 @@ def test_shipped_table_is_current_and_solves_the_documented_problem(model):
     rng = np.random.default_rng(3)
     nodes = rng.integers(0, color.DEFAULT_GRID, (6, 3))
     targets = nodes / (color.DEFAULT_GRID - 1)
-    lab = color.srgb_to_lab(targets)
+    lab = colour_maths.srgb_to_lab(targets)
     for target_lab, node in zip(lab, nodes, strict=True):
         cost = lambda x, t=target_lab: color._objective(x[None], t[None])[0]  # noqa: E731
         solutions = [minimize(cost, start, method="SLSQP", bounds=[(0, 1)] * 5,
@@ -54,18 +55,18 @@ def test_shipped_table_is_current_and_solves_the_documented_problem(model):
 
 def test_colour_maths_matches_colour_science_reference_values():
     # sRGB white is D65 white: L* 100, a* = b* = 0 (to the 4-decimal sRGB matrix); 50 % grey L* 53.39.
-    np.testing.assert_allclose(color.srgb_to_lab([1.0, 1.0, 1.0]), [100.0, 0.0, 0.0], atol=1e-2)
-    assert color.srgb_to_lab([0.5, 0.5, 0.5])[0] == pytest.approx(53.389, abs=1e-2)
-    linear = color.srgb_to_linear([0.2, 0.5, 0.9])
-    np.testing.assert_allclose(color.linear_to_lab(linear), color.srgb_to_lab([0.2, 0.5, 0.9]), atol=1e-9)
-    np.testing.assert_allclose(color.linear_to_srgb(linear), [0.2, 0.5, 0.9], atol=1e-9)
+    np.testing.assert_allclose(colour_maths.srgb_to_lab([1.0, 1.0, 1.0]), [100.0, 0.0, 0.0], atol=1e-2)
+    assert colour_maths.srgb_to_lab([0.5, 0.5, 0.5])[0] == pytest.approx(53.389, abs=1e-2)
+    linear = colour_maths.srgb_to_linear([0.2, 0.5, 0.9])
+    np.testing.assert_allclose(colour_maths.linear_to_lab(linear), colour_maths.srgb_to_lab([0.2, 0.5, 0.9]), atol=1e-9)
+    np.testing.assert_allclose(colour_maths.linear_to_srgb(linear), [0.2, 0.5, 0.9], atol=1e-9)
 
 
 def test_forward_model_pure_materials_and_yule_nielsen_mix():
     pure = np.eye(6)[:5]
     np.testing.assert_allclose(color.predict_rgb(pure), color.material_srgb()[:5], atol=1e-9)
     half = np.array([0.5, 0.0, 0.5, 0.0, 0.0, 0.0])
-    cyan, yellow = color.srgb_to_linear(color.material_srgb()[[CYAN, YELLOW]])
+    cyan, yellow = colour_maths.srgb_to_linear(color.material_srgb()[[CYAN, YELLOW]])
     expected = colour.cctf_encoding(((np.sqrt(cyan) + np.sqrt(yellow)) / 2) ** 2, function="sRGB")
     np.testing.assert_allclose(color.predict_rgb(half), expected, atol=1e-9)
     rgba = color.predict_rgba(np.array([0.0, 0.0, 0.0, 0.3, 0.0, 0.7]))
@@ -100,15 +101,15 @@ def test_alpha_scales_colour_and_adds_clear(model):
 def test_in_gamut_targets_are_reproduced_within_a_few_delta_e(model):
     targets = color.predict_rgb(random_mixtures(1500))
     realised = color.predict_rgb(model.rgba_to_fractions(targets))
-    error = color.delta_e00(color.srgb_to_lab(realised), color.srgb_to_lab(targets))
+    error = colour_maths.delta_e00(colour_maths.srgb_to_lab(realised), colour_maths.srgb_to_lab(targets))
     assert error.mean() < 0.5 and np.percentile(error, 95) < 1.5 and error.max() < 3.0
 
 
 def test_grey_ramp_lightness_is_monotonic_inside_the_gamut(model):
     level = np.linspace(0.0, 1.0, 300)
     ramp = np.stack([level, level, level], axis=-1)
-    target_lightness = color.srgb_to_lab(ramp)[:, 0]
-    lightness = color.srgb_to_lab(color.predict_rgb(model.rgba_to_fractions(ramp)))[:, 0]
+    target_lightness = colour_maths.srgb_to_lab(ramp)[:, 0]
+    lightness = colour_maths.srgb_to_lab(color.predict_rgb(model.rgba_to_fractions(ramp)))[:, 0]
     reachable = (target_lightness > 12.0) & (target_lightness < 92.0)
     assert np.all(np.diff(lightness[reachable]) > 0)
     assert np.all(np.abs(lightness - target_lightness)[reachable] < 2.0)
@@ -116,9 +117,9 @@ def test_grey_ramp_lightness_is_monotonic_inside_the_gamut(model):
 
 @pytest.mark.parametrize("rgb", [(0.0, 1.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0), (0.0, 1.0, 1.0)])
 def test_out_of_gamut_maps_to_the_nearest_reachable_colour(model, rgb):
-    target = color.srgb_to_lab(np.array(rgb))
-    chosen = color.srgb_to_lab(color.predict_rgb(model.rgba_to_fractions(np.array(rgb))))
-    reachable = color.srgb_to_lab(color.predict_rgb(random_mixtures(20000, seed=7)))
+    target = colour_maths.srgb_to_lab(np.array(rgb))
+    chosen = colour_maths.srgb_to_lab(color.predict_rgb(model.rgba_to_fractions(np.array(rgb))))
+    reachable = colour_maths.srgb_to_lab(color.predict_rgb(random_mixtures(20000, seed=7)))
     nearest_sampled = np.sqrt(((reachable - target) ** 2).sum(axis=1)).min()
     chosen_distance = np.sqrt(((chosen - target) ** 2).sum())
     assert chosen_distance > 10.0  # genuinely out of gamut

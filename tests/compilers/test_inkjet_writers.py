@@ -15,17 +15,17 @@ import OpenImageIO as oiio
 import pytest
 from PIL import Image
 
-from wfab.compilers.inkjet import png_stack
 from wfab.compilers.inkjet.gcvf import write_gcvf
-from wfab.compilers.inkjet.materials import (
+from wfab.compilers.inkjet.printers import load_printer, validate_voxel
+from wfab.compilers.shared import png_stack
+from wfab.compilers.shared.materials import (
     BACKGROUND_RGBA,
     Material,
     MaterialLibrary,
     palette_for,
     palette_rgba,
 )
-from wfab.compilers.inkjet.png_stack import SliceStackWriter, available_compressors
-from wfab.compilers.inkjet.printers import load_printer, validate_voxel
+from wfab.compilers.shared.png_stack import SliceStackWriter, available_compressors
 from wfab.compilers.staging import check_free_space, staged_output
 from wfab.errors import CompileCancelled
 
@@ -264,9 +264,10 @@ def test_staged_output_renames_and_replaces(tmp_path):
     with staged_output(out) as work:
         assert work.parent == tmp_path and work.name.startswith(".job.partial-")
         (work / "a.txt").write_text("first")
+        (work / "manifest.json").write_text(json.dumps({"target": "t", "files": ["a.txt", "manifest.json"]}))
         assert not out.exists()
     assert (out / "a.txt").read_text() == "first"
-    with staged_output(out) as work:
+    with staged_output(out, force=True) as work:
         (work / "b.txt").write_text("second")
     assert sorted(p.name for p in out.iterdir()) == ["b.txt"]
     assert [p.name for p in tmp_path.iterdir()] == ["job"]
@@ -288,12 +289,13 @@ def test_failure_keeps_previous_output_untouched(tmp_path):
     out = tmp_path / "job"
     out.mkdir()
     (out / "old.txt").write_text("old")
+    (out / "manifest.json").write_text(json.dumps({"target": "t", "files": ["old.txt", "manifest.json"]}))
     with pytest.raises(KeyboardInterrupt):
-        with staged_output(out) as work:
+        with staged_output(out, force=True) as work:
             (work / "new.txt").write_text("new")
             raise KeyboardInterrupt
     assert [p.name for p in tmp_path.iterdir()] == ["job"]
-    assert [p.name for p in out.iterdir()] == ["old.txt"]
+    assert sorted(p.name for p in out.iterdir()) == ["manifest.json", "old.txt"]
 
 
 def test_check_free_space_returns_free_bytes(tmp_path):

@@ -7,9 +7,9 @@ import pytest
 from PIL import Image
 
 from wfab.compilers.inkjet.gcvf import write_gcvf
-from wfab.compilers.inkjet.materials import Material, MaterialLibrary, palette_for
-from wfab.compilers.inkjet.png_stack import SliceStackWriter, pick_compressor
 from wfab.compilers.inkjet.printers import load_printer, validate_voxel
+from wfab.compilers.shared.materials import Material, MaterialLibrary, palette_for
+from wfab.compilers.shared.png_stack import SliceStackWriter, pick_compressor
 from wfab.compilers.staging import check_free_space, staged_output
 from wfab.errors import OutputError, PlanError
 

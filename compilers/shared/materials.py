@@ -1,4 +1,4 @@
-"""Inkjet material library and slice palettes.
+"""The material library (inkjet resins and filaments alike) and slice palettes.
 
 A :class:`Material` has a name, a role (``rigid``, ``soft``, ``colour``, ``clear``, ``support``,
 ``liquid``), a family (``vero``, ``agilus30``, ...) and the RGBA colour its voxels get in slice
@@ -22,11 +22,14 @@ import json
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from wfab.compilers.inkjet.printers import PrinterProfile
 from wfab.errors import PlanError
+
+if TYPE_CHECKING:
+    from wfab.compilers.inkjet.printers import PrinterProfile
 
 ROLES = ("rigid", "soft", "colour", "clear", "support", "liquid")
 BACKGROUND_RGBA = (255, 255, 255, 255)
@@ -88,7 +91,7 @@ class MaterialLibrary:
     @classmethod
     def builtin(cls) -> MaterialLibrary:
         """The library shipped in ``data/materials.json``."""
-        text = resources.files("wfab.compilers.inkjet.data").joinpath("materials.json").read_text("utf-8")
+        text = resources.files("wfab.compilers.shared.data").joinpath("materials.json").read_text("utf-8")
         library = cls()
         library._merge(json.loads(text), "built-in materials.json", replace=False)
         return library

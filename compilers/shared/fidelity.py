@@ -33,7 +33,7 @@ import numpy as np
 import warp as wp
 from scipy.ndimage import gaussian_filter
 
-from wfab.compilers.inkjet.color import (
+from wfab.compilers.shared.colour import (
     delta_e00,
     linear_to_lab,
     linear_to_srgb,
