@@ -35,9 +35,9 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
-from wfab.compilers.inkjet.materials import BACKGROUND_RGBA, Material
 from wfab.compilers.inkjet.printers import MM_PER_INCH, PrinterProfile
 from wfab.compilers.shared.archive import write_stored_zip
+from wfab.compilers.shared.materials import BACKGROUND_RGBA, Material
 from wfab.errors import OutputError, PlanError
 
 CONFIG_NAME = "ConfigFile.xml"
