@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import json
 from collections.abc import Callable
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -119,12 +120,19 @@ def get_compiler(name: str) -> Compiler:
 
 
 def compile_design(design, target: str, out, progress: Progress | None = None, workflow: str | None = None,
-                   **options) -> Manifest:
-    """Resolve, plan and run one compile: ``wfab.compile(design, target="inkjet", out=DIR, ...)``."""
+                   force: bool = False, **options) -> Manifest:
+    """Resolve, plan and run one compile: ``wfab.compile(design, target="inkjet", out=DIR, ...)``.
+
+    ``out`` is checked first (:func:`wfab.compilers.staging.check_output_target`): an existing file or foreign
+    folder is an error, and a previous wfab output is replaced only with ``force=True``.
+    """
+    from wfab.compilers.staging import check_output_target, replacing_allowed
     from wfab.lowering import resolve_for
 
     compiler = get_compiler(target)
     opts = compiler.make_options(**options)
+    out = check_output_target(out, force)
     resolved = resolve_for(design, compiler.required_attributes(design, opts), workflow)
-    plan = compiler.plan(resolved, opts, out=Path(out))
-    return compiler.run(plan, Path(out), progress or no_progress)
+    plan = compiler.plan(resolved, opts, out=out)
+    with replacing_allowed(out) if force else nullcontext():
+        return compiler.run(plan, out, progress or no_progress)

@@ -57,6 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("design")
     p.add_argument("--target", required=True)
     p.add_argument("-o", "--out", required=True, help="output folder (written atomically)")
+    p.add_argument("--force", action="store_true", help="replace a previous wfab output at --out")
     p.add_argument("--workflow", help="workflow tag (material system), e.g. j750, foaming-tpu")
     p.add_argument("--device", help="cpu or cuda")
     p.add_argument("--seed", type=int)
@@ -74,6 +75,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resolution", type=int, default=96, help="voxels along the longest side")
     p.add_argument("-o", "--out", default="preview.png")
     p.add_argument("--show", action="store_true", help="open an interactive window instead of a PNG")
+    p.add_argument("--view", default="iso", choices=("iso", "top", "front", "section"),
+                   help="camera: isometric, top (-z), front (+y), or a section through the centre")
 
     sub.add_parser("models", help="list the registered translation models")
     sub.add_parser("targets", help="list the registered compilers")
@@ -144,7 +147,7 @@ def _cmd_compile(args) -> int:
     started = time.perf_counter()
     with ProgressDisplay(enabled=not args.quiet) as progress:
         manifest = compile_design(design, args.target, args.out, progress=progress, workflow=args.workflow,
-                                  **_compile_options(args))
+                                  force=args.force, **_compile_options(args))
     summary = manifest.data.get("summary")
     if summary:
         print(summary)
@@ -158,7 +161,7 @@ def _cmd_preview(args) -> int:
     from .design_io import load_design
 
     written = render_preview(load_design(args.design), args.out, args.attr, args.resolution, args.material,
-                             show=args.show)
+                             show=args.show, view=args.view)
     if written:
         print(f"wrote {written}")
     return 0
