@@ -3,12 +3,15 @@
 Two kernels per module: ``sample_points`` (an array of points) and ``sample_grid`` (voxel centres of a
 regular grid slab, computed in the kernel so no point array is stored). Outputs: ``sdf``; ``values`` with
 all requested attributes' components side by side (float32); ``defined`` with one uint8 flag per attribute.
-Compilers can render their own kernels around the same body with :func:`render_module`.
+A target adds its per-voxel epilogue (allocation, colour conversion, scanline packing) to the design's
+generated body through one hook, :class:`TargetKernel` rendered by :func:`render_target_kernel`, so every
+kernel of every target evaluates the design with the same statements and the same voxel centres.
 """
 
 from __future__ import annotations
 
 import textwrap
+from dataclasses import dataclass
 
 from .codegen import Program
 
@@ -28,9 +31,10 @@ GRID_SIGNATURE = """origin: wp.vec3, spacing: wp.vec3, z0: int, params: wp.array
     sdf_out: wp.array3d(dtype=wp.float32), values_out: wp.array4d(dtype=wp.float32),
     defined_out: wp.array4d(dtype=wp.uint8){extra}"""
 
-GRID_POINT = """k, j, i = wp.tid()
-p = wp.vec3(origin[0] + (float(i) + 0.5) * spacing[0], origin[1] + (float(j) + 0.5) * spacing[1],
+# The voxel centre of grid voxel (i, j, k + z0), the one place it is written for kernels (see kernels/grid.py).
+VOXEL_CENTRE = """wp.vec3(origin[0] + (float(i) + 0.5) * spacing[0], origin[1] + (float(j) + 0.5) * spacing[1],
             origin[2] + (float(k + z0) + 0.5) * spacing[2])"""
+GRID_POINT = "k, j, i = wp.tid()\np = " + VOXEL_CENTRE
 
 
 def body_lines(program: Program) -> list[str]:
@@ -60,20 +64,52 @@ def extra_signature(program: Program) -> str:
     return "".join(f", {name}: {type_}" for name, type_ in [*program.extra_args, *program.slab_args])
 
 
-def render_module(program: Program, grid_program: Program | None = None,
-                  kernels: list[tuple[str, str, list[str]]] | None = None) -> str:
-    """Source of a module with the sampling kernels (and any extra ``(name, signature, lines)`` kernels).
+def module_header(program: Program, extra_imports: tuple[str, ...] = ()) -> str:
+    """The module header: Warp, the SDF library and the imports the program's ops (and a target) need."""
+    imports = list(dict.fromkeys([*program.imports, *extra_imports]))
+    return HEADER + "".join(f"from {module} import *  # noqa: F401,F403\n" for module in imports)
+
+
+def render_module(program: Program, grid_program: Program | None = None) -> str:
+    """Source of a module with the two sampling kernels.
 
     ``grid_program`` is the same design lowered in grid mode (per-slab inputs); ``program`` when omitted.
     """
     grid_program = grid_program or program
     point_lines = ["tid = wp.tid()", "p = points[tid]", *body_lines(program), *store_lines(program, "tid")]
     grid_lines = [*GRID_POINT.splitlines(), *body_lines(grid_program), *store_lines(grid_program, "k, j, i")]
-    imports = list(dict.fromkeys([*program.imports, *grid_program.imports]))
-    header = HEADER + "".join(f"from {module} import *  # noqa: F401,F403\n" for module in imports)
-    parts = [header,
+    parts = [module_header(program, tuple(grid_program.imports)),
              _kernel("sample_points", POINT_SIGNATURE.format(extra=extra_signature(program)), point_lines),
              _kernel("sample_grid", GRID_SIGNATURE.format(extra=extra_signature(grid_program)), grid_lines)]
-    for name, signature, lines in kernels or []:
-        parts.append(_kernel(name, signature, lines))
     return "\n\n".join(parts)
+
+
+@dataclass(frozen=True)
+class TargetKernel:
+    """A target's kernel around the design body.
+
+    ``signature`` holds the target's arguments (``{extra}`` where the design's own inputs go); ``head`` the
+    lines before the design is evaluated, ending inside the loop where ``i, j, k`` are set (``{centre}``
+    stands for the voxel-centre expression, ``{accumulators}`` for ``accumulators``); ``epilogue`` the
+    per-voxel lines after it (they see the design's ``sdf`` and value expressions); ``tail`` the lines after
+    the loop; ``depth`` the indentation of the per-voxel lines inside ``head``.
+    """
+
+    name: str
+    signature: str
+    head: str
+    epilogue: tuple[str, ...]
+    tail: str = ""
+    accumulators: str = ""
+    depth: int = 0
+    imports: tuple[str, ...] = ()
+
+
+def render_target_kernel(program: Program, target: TargetKernel) -> str:
+    """Module source with ``target``'s kernel: head, the design's statements, the target's epilogue, tail."""
+    head = target.head.format(centre=VOXEL_CENTRE.replace("\n", "\n" + " " * target.depth),
+                              accumulators=target.accumulators)
+    inner = textwrap.indent("\n".join([*program.lines, *target.epilogue]), " " * (4 + target.depth))
+    kernel = (f"@wp.kernel\ndef {target.name}(\n    {target.signature.format(extra=extra_signature(program))},\n):\n"
+              + textwrap.indent(head, "    ") + "\n" + inner + "\n" + textwrap.indent(target.tail, "    "))
+    return module_header(program, target.imports) + "\n\n" + kernel

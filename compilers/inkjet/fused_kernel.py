@@ -13,10 +13,8 @@ fractions only (error diffusion runs after, on ``fractions_out``).
 
 from __future__ import annotations
 
-import textwrap
-
 from wfab.kernels.codegen import Program
-from wfab.kernels.render import HEADER, extra_signature
+from wfab.kernels.render import TargetKernel, render_target_kernel
 
 UNDEFINED_LABEL = 255
 STOCHASTIC, BLUE_NOISE, FRACTIONS_ONLY = 0, 1, 2
@@ -37,8 +35,8 @@ for jj in range(tile):
     for ii in range(tile):
         i = tx * tile + ii
         if j < ny and i < nx:
-            p = wp.vec3(origin[0] + (float(i) + 0.5) * spacing[0], origin[1] + (float(j) + 0.5) * spacing[1],
-                        origin[2] + (float(k + z0) + 0.5) * spacing[2])"""
+            p = {centre}"""
+IMPORTS = ("wfab.kernels.allocate.hashing", "wfab.kernels.allocate.blue_noise", "wfab.compilers.inkjet.color")
 
 ALLOCATE = """\
 if sdf <= 0.0 and not ok:
@@ -111,16 +109,7 @@ def _fractions_lines(program: Program, key: str, color: bool) -> tuple[list[str]
 def render_inkjet_module(program: Program, key: str, color: bool) -> str:
     """Module source with the ``inkjet_tiles`` kernel for attribute ``key`` (fractions or RGBA)."""
     fraction_lines, n = _fractions_lines(program, key, color)
-    body = [*program.lines, *fraction_lines, *_allocate_lines(n)]
-    inner = textwrap.indent("\n".join(body), " " * 16)
-    imports = "".join(f"from {module} import *  # noqa: F401,F403\n" for module in program.imports)
-    header = (HEADER + imports
-              + "from wfab.kernels.allocate.hashing import voxel_uniform  # noqa: F401\n"
-              + "from wfab.kernels.allocate.blue_noise import tile_threshold  # noqa: F401\n"
-              + "from wfab.compilers.inkjet.color import lut_fraction  # noqa: F401\n")
-    signature = SIGNATURE.format(extra=extra_signature(program))
     accumulators = "\n".join(f"acc_w{m} = wp.float64(0.0)\nacc_r{m} = int(0)" for m in range(n))
-    kernel = (f"@wp.kernel\ndef inkjet_tiles(\n    {signature},\n):\n"
-              + textwrap.indent(LOOP_HEAD.format(accumulators=accumulators), "    ") + "\n" + inner + "\n"
-              + textwrap.indent(_store_sums(n), "    "))
-    return header + "\n\n" + kernel
+    target = TargetKernel("inkjet_tiles", SIGNATURE, LOOP_HEAD, (*fraction_lines, *_allocate_lines(n)),
+                          tail=_store_sums(n), accumulators=accumulators, depth=12, imports=IMPORTS)
+    return render_target_kernel(program, target)
