@@ -1,4 +1,11 @@
-"""A regular wheel installs in a fresh virtual environment and imports all four packages."""
+"""A regular wheel installs in a fresh virtual environment and imports all four packages.
+
+The fresh venv sees the *current* environment's dependencies (warp, numpy, ...) through a ``.pth`` file
+that lists this interpreter's site-packages folders, so the test passes whether the dependencies live in a
+venv, a user site or the system, without ``--system-site-packages`` of the base interpreter. The wheel is
+installed with ``--no-deps`` from a local file, so nothing is downloaded. A ``.pth`` line only adds a path:
+the editable install's finder in the current environment is not activated, so ``wfab`` comes from the wheel.
+"""
 
 import subprocess
 import sys
@@ -8,6 +15,21 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
+
+
+def current_site_folders() -> list[str]:
+    """This interpreter's package folders (venv, user and system site-packages / dist-packages)."""
+    return [entry for entry in sys.path if entry.endswith(("site-packages", "dist-packages")) and Path(entry).is_dir()]
+
+
+def fresh_venv(folder: Path) -> Path:
+    """A venv without system site packages that sees the current environment's packages; returns its python."""
+    subprocess.run([sys.executable, "-m", "venv", str(folder)], check=True)
+    python = folder / "bin" / "python"
+    site = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    (Path(site) / "_wfab_test_parent_env.pth").write_text("\n".join(current_site_folders()) + "\n")
+    return python
 
 
 @pytest.mark.slow
@@ -21,10 +43,11 @@ def test_wheel_installs_and_imports(tmp_path):
     assert not any(n.startswith(("kernels/", "compilers/", "viewer/")) for n in names)
     assert any(n.endswith("inkjet/data/materials.json") for n in names)
     venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], check=True)
-    python = venv / "bin" / "python"
-    subprocess.run([str(python), "-m", "pip", "install", "--no-deps", "--no-index", "-q", str(wheel)], check=True)
-    probe = ("import wfab, wfab.kernels, wfab.compilers, wfab.viewer, wfab.kernels.sdf_library;"
+    python = fresh_venv(venv)
+    installed = subprocess.run([str(python), "-m", "pip", "install", "--no-deps", "--no-index", "-q", str(wheel)],
+                               capture_output=True, text=True)
+    assert installed.returncode == 0, installed.stderr[-2000:]
+    probe = ("import wfab, wfab.kernels, wfab.compilers, wfab.viewer, wfab.kernels.sdf_library, warp;"
              "print(wfab.__file__); print(wfab.kernels.__file__)")
     result = subprocess.run([str(python), "-c", probe], capture_output=True, text=True, cwd=tmp_path)
     assert result.returncode == 0, result.stderr
