@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 
@@ -26,11 +27,34 @@ def _parse_vector(text: str, count: int = 3) -> tuple[float, ...]:
     return values
 
 
+VECTOR_OPTIONS = ("--at", "--voxel")
+_NUMBERS = re.compile(r"^-[0-9.]")
+
+
+def _join_negative_vectors(argv: list[str]) -> list[str]:
+    """``--at -60,0,0`` -> ``--at=-60,0,0``: argparse would take a value starting with ``-`` for an option."""
+    joined: list[str] = []
+    index = 0
+    while index < len(argv):
+        token = argv[index]
+        if token in VECTOR_OPTIONS and index + 1 < len(argv) and _NUMBERS.match(argv[index + 1]):
+            joined.append(f"{token}={argv[index + 1]}")
+            index += 2
+            continue
+        joined.append(token)
+        index += 1
+    return joined
+
+
 def _parse_option_value(text: str):
     try:
         return json.loads(text)
     except json.JSONDecodeError:
         return text
+
+
+DESIGN_HELP = ("design file: a .py file that sets `design = ...` (it is run: load only files you trust) "
+               "or a saved .json design (never runs code)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -39,37 +63,39 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("info", help="bounds, attributes, node count and key of a design")
-    p.add_argument("design")
+    p.add_argument("design", help=DESIGN_HELP)
 
     p = sub.add_parser("sample", help="evaluate a design at a point")
-    p.add_argument("design")
-    p.add_argument("--at", required=True, action="append", type=_parse_vector, help="x,y,z in mm (repeatable)")
+    p.add_argument("design", help=DESIGN_HELP)
+    p.add_argument("--at", required=True, action="append", type=_parse_vector,
+                   help="x,y,z in mm, e.g. --at -60,0,0 (repeatable)")
     p.add_argument("--attr", action="append", default=[], help="attribute name (repeatable; default: all)")
-    p.add_argument("--device", default="cpu")
+    p.add_argument("--device", default="cpu", help="Warp device: cpu, cuda, cuda:N or auto (default cpu)")
 
     p = sub.add_parser("explain", help="node tree, attributes, keys, translation chain and generated source")
-    p.add_argument("design")
+    p.add_argument("design", help=DESIGN_HELP)
     p.add_argument("--source", action="store_true", help="print the generated Warp source")
     p.add_argument("--target", help="show the translation chain the resolver picks for this compiler")
     p.add_argument("--workflow", help="workflow tag for the resolver")
 
     p = sub.add_parser("compile", help="compile a design for a fabrication target")
-    p.add_argument("design")
-    p.add_argument("--target", required=True)
+    p.add_argument("design", help=DESIGN_HELP)
+    p.add_argument("--target", required=True, help="fabrication target, e.g. inkjet (`wfab targets` lists them)")
     p.add_argument("-o", "--out", required=True, help="output folder (written atomically)")
     p.add_argument("--force", action="store_true", help="replace a previous wfab output at --out")
     p.add_argument("--workflow", help="workflow tag (material system), e.g. j750, foaming-tpu")
-    p.add_argument("--device", help="cpu or cuda")
-    p.add_argument("--seed", type=int)
+    p.add_argument("--device", help="Warp device: cpu, cuda, cuda:N or auto (default: CUDA when present)")
+    p.add_argument("--seed", type=int, help="seed of the stochastic choices (same seed, same files; default 0)")
     p.add_argument("--voxel", type=_parse_vector, help="voxel size x,y,z in mm")
     p.add_argument("--dither", help="inkjet allocation: stochastic, error-diffusion, blue-noise")
     p.add_argument("--printer", help="printer profile name or JSON file")
-    p.add_argument("--coarse", action="store_true", help="coarse preview resolution (fast)")
+    p.add_argument("--coarse", action="store_true",
+                   help="coarse preview resolution (fast; marked not printable)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="any other compiler option")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
     p = sub.add_parser("preview", help="render a design's surface coloured by an attribute (PNG or a window)")
-    p.add_argument("design")
+    p.add_argument("design", help=DESIGN_HELP)
     p.add_argument("--attr", help="attribute to colour by (default: geometry only)")
     p.add_argument("--material", help="for fractions: which material's fraction to show")
     p.add_argument("--resolution", type=int, default=96, help="voxels along the longest side")
@@ -188,7 +214,7 @@ COMMANDS = {"info": _cmd_info, "sample": _cmd_sample, "explain": _cmd_explain, "
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(_join_negative_vectors(sys.argv[1:] if argv is None else list(argv)))
     try:
         return COMMANDS[args.command](args)
     except BrokenPipeError:

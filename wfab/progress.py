@@ -46,5 +46,8 @@ class ProgressDisplay:
         start = self._started.setdefault(stage, now)
         if stage not in self._last or fraction - self._last[stage] >= 0.1 or fraction >= 1.0 > self._last[stage]:
             self._last[stage] = fraction
-            eta = (now - start) / fraction * (1 - fraction) if fraction > 0 else float("nan")
+            if fraction <= 0.0:
+                print(f"[{stage}] started", file=sys.stderr, flush=True)
+                return
+            eta = (now - start) / fraction * (1 - fraction)
             print(f"[{stage}] {fraction * 100:5.1f} %  ETA {eta:6.1f} s", file=sys.stderr, flush=True)
