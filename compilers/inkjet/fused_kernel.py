@@ -13,10 +13,10 @@ fractions only (error diffusion runs after, on ``fractions_out``).
 
 from __future__ import annotations
 
+from wfab.compilers.shared.voxel_run import UNDEFINED_LABEL
 from wfab.kernels.codegen import Program
 from wfab.kernels.render import TargetKernel, render_target_kernel
 
-UNDEFINED_LABEL = 255
 STOCHASTIC, BLUE_NOISE, FRACTIONS_ONLY = 0, 1, 2
 
 SIGNATURE = """origin: wp.vec3, spacing: wp.vec3, z0: int, ny: int, nx: int, tile: int,

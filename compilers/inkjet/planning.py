@@ -39,6 +39,7 @@ class InkjetPlan:
     device: str
     printable: bool
     estimated_bytes: int
+    target: str = "inkjet"
 
     @property
     def scanlines_on_device(self) -> bool:
