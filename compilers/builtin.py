@@ -1,3 +1,4 @@
 """Imports the built-in compilers so that they register themselves."""
 
 from wfab.compilers.inkjet import compiler as _inkjet  # noqa: F401
+from wfab.compilers.raster import compiler as _raster  # noqa: F401

@@ -7,25 +7,14 @@ compile cleanly (no output left looking complete) and exits 130.
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import sys
 import time
 
 import numpy as np
 
+from .cli_options import parse_vector, target_in
 from .errors import WfabError
-
-
-def _parse_vector(text: str, count: int = 3) -> tuple[float, ...]:
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        values = ()
-    if len(values) != count:
-        raise argparse.ArgumentTypeError(f"expected {count} comma-separated numbers, got {text!r}")
-    return values
-
 
 VECTOR_OPTIONS = ("--at", "--voxel")
 _NUMBERS = re.compile(r"^-[0-9.]")
@@ -46,18 +35,12 @@ def _join_negative_vectors(argv: list[str]) -> list[str]:
     return joined
 
 
-def _parse_option_value(text: str):
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text
-
-
 DESIGN_HELP = ("design file: a .py file that sets `design = ...` (it is run: load only files you trust) "
                "or a saved .json design (never runs code)")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(target: str | None = None) -> argparse.ArgumentParser:
+    """The parser; with ``target`` the compile command also takes that target's own flags."""
     parser = argparse.ArgumentParser(prog="wfab", description="Compile heterogeneous 3D-printing designs.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -67,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sample", help="evaluate a design at a point")
     p.add_argument("design", help=DESIGN_HELP)
-    p.add_argument("--at", required=True, action="append", type=_parse_vector,
+    p.add_argument("--at", required=True, action="append", type=parse_vector,
                    help="x,y,z in mm, e.g. --at -60,0,0 (repeatable)")
     p.add_argument("--attr", action="append", default=[], help="attribute name (repeatable; default: all)")
     p.add_argument("--device", default="cpu", help="Warp device: cpu, cuda, cuda:N or auto (default cpu)")
@@ -84,15 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--out", required=True, help="output folder (written atomically)")
     p.add_argument("--force", action="store_true", help="replace a previous wfab output at --out")
     p.add_argument("--workflow", help="workflow tag (material system), e.g. j750, foaming-tpu")
-    p.add_argument("--device", help="Warp device: cpu, cuda, cuda:N or auto (default: CUDA when present)")
-    p.add_argument("--seed", type=int, help="seed of the stochastic choices (same seed, same files; default 0)")
-    p.add_argument("--voxel", type=_parse_vector, help="voxel size x,y,z in mm")
-    p.add_argument("--dither", help="inkjet allocation: stochastic, error-diffusion, blue-noise")
-    p.add_argument("--printer", help="printer profile name or JSON file")
-    p.add_argument("--coarse", action="store_true",
-                   help="coarse preview resolution (fast; marked not printable)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="any other compiler option")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_target_flags(p, target)
 
     p = sub.add_parser("preview", help="render a design's surface coloured by an attribute (PNG or a window)")
     p.add_argument("design", help=DESIGN_HELP)
@@ -136,7 +113,7 @@ def _cmd_sample(args) -> int:
 
 
 def _cmd_explain(args) -> int:
-    from .design_io import load_design
+    from .design_io import design_workflow, load_design
     from .explain import explain
 
     design = load_design(args.design)
@@ -146,34 +123,40 @@ def _cmd_explain(args) -> int:
 
         from .resolver import explain_chain
 
-        print("\n" + explain_chain(design, get_compiler(args.target).requires, args.workflow))
+        workflow = args.workflow or design_workflow(args.design)
+        print("\n" + explain_chain(design, get_compiler(args.target).requires, workflow))
     return 0
 
 
-def _compile_options(args) -> dict:
-    options = {}
-    for name in ("device", "seed", "voxel", "dither", "printer"):
-        if getattr(args, name) is not None:
-            options[name] = getattr(args, name)
-    if args.coarse:
-        options["coarse"] = True
-    for item in args.set:
-        key, _, value = item.partition("=")
-        options[key.replace("-", "_")] = _parse_option_value(value)
-    return options
+def _add_target_flags(parser: argparse.ArgumentParser, target: str | None) -> None:
+    """The target's own flags (``wfab compile --target T --help`` lists them)."""
+    from wfab.compilers.base import compiler_names, get_compiler
+
+    from .cli_options import add_target_flags
+
+    if target is None:
+        parser.epilog = f"targets: {', '.join(compiler_names())}; `--target T --help` lists T's own options"
+        return
+    try:
+        compiler = get_compiler(target)
+    except WfabError:
+        return  # reported when the command runs
+    add_target_flags(parser, compiler.Options, target)
 
 
 def _cmd_compile(args) -> int:
     from wfab.compilers.base import compile_design
 
-    from .design_io import load_design
+    from .cli_options import target_options
+    from .design_io import design_workflow, load_design
     from .progress import ProgressDisplay
 
     design = load_design(args.design)
     started = time.perf_counter()
     with ProgressDisplay(enabled=not args.quiet) as progress:
-        manifest = compile_design(design, args.target, args.out, progress=progress, workflow=args.workflow,
-                                  force=args.force, **_compile_options(args))
+        workflow = args.workflow or design_workflow(args.design)
+        manifest = compile_design(design, args.target, args.out, progress=progress, workflow=workflow,
+                                  force=args.force, **target_options(args))
     summary = manifest.data.get("summary")
     if summary:
         print(summary)
@@ -214,7 +197,8 @@ COMMANDS = {"info": _cmd_info, "sample": _cmd_sample, "explain": _cmd_explain, "
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(_join_negative_vectors(sys.argv[1:] if argv is None else list(argv)))
+    argv = _join_negative_vectors(sys.argv[1:] if argv is None else list(argv))
+    args = build_parser(target_in(argv) if "compile" in argv else None).parse_args(argv)
     try:
         return COMMANDS[args.command](args)
     except BrokenPipeError:

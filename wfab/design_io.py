@@ -9,15 +9,22 @@ from __future__ import annotations
 import json
 import os
 import runpy
+import signal
 import tempfile
+import threading
 import traceback
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import DesignFileError, WfabError
-from .geometry import Shape
+from .errors import DesignError, DesignFileError, WfabError
+from .geometry import Shape, root_node
 from .ir import OP_INDEX, Node
 
 FORMAT_VERSION = 1
+MAX_DEPTH = 250  # levels of nesting the recursive passes (bounds, lowering, keys) handle within Python's stack
+LOAD_TIMEOUT_ENV = "WFAB_LOAD_TIMEOUT_S"
+DEFAULT_LOAD_TIMEOUT_S = 300.0
 
 
 def _tuples(value):
@@ -39,24 +46,58 @@ def to_json(design: Shape) -> dict:
     return {"wfab_design": FORMAT_VERSION, "key": design.key, "root": ids[design.node.key], "nodes": nodes}
 
 
+def graph_depth(design) -> int:
+    """Levels of nesting of a design graph (a lone primitive is 1), computed without recursion."""
+    depth: dict[int, int] = {}
+    for node in root_node(design).walk():
+        depth[id(node)] = 1 + max((depth[id(child)] for child in node.children), default=0)
+    return depth[id(root_node(design))]
+
+
+def check_depth(design, where: str = "", limit: int = MAX_DEPTH):
+    """Return ``design`` if its graph nests at most ``limit`` levels.
+
+    Raises:
+        DesignError: The graph is deeper (the message gives both numbers).
+    """
+    depth = graph_depth(design)
+    if depth > limit:
+        raise DesignError(f"the design graph is {depth} levels deep; wfab handles at most {limit}",
+                          where or root_node(design).label(),
+                          "combine many parts flat (wf.union(*parts)) instead of nesting one operation per part")
+    return design
+
+
 def from_json(document: dict, source: str = "<json>") -> Shape:
-    """Rebuild a design from :func:`to_json` output."""
+    """Rebuild a design from :func:`to_json` output.
+
+    Raises:
+        DesignFileError: Not a wfab design document, unknown ops, malformed entries or a content key that does
+            not match the nodes (a tampered file).
+    """
+    if not isinstance(document, dict):
+        raise DesignFileError(f"not a wfab design document (a JSON {type(document).__name__}, not an object)",
+                              where=source, hint="a design file is a JSON object written by wf.save_design")
     if document.get("wfab_design") != FORMAT_VERSION:
         raise DesignFileError(f"not a wfab design document (wfab_design = {document.get('wfab_design')!r})",
                               where=source, hint=f"expected a file written by wfab (format {FORMAT_VERSION})")
     built: dict[int, Node] = {}
     try:
         for entry in document["nodes"]:
-            if entry["op"] not in OP_INDEX:
-                raise DesignFileError(f"unknown op {entry['op']!r} in node {entry['id']}", where=source,
+            if not isinstance(entry, dict) or not isinstance(entry["op"], str) or entry["op"] not in OP_INDEX:
+                raise DesignFileError(f"unknown op {entry['op']!r} in node {entry.get('id')!r}", where=source,
                                       hint="the file was written by a newer wfab")
             children = tuple(built[c] for c in entry["children"])
             built[entry["id"]] = Node(entry["op"], _tuples(entry["static"]), tuple(entry["params"]), children,
                                       name=entry.get("name", ""), site=entry.get("site") or source)
         root = built[document["root"]]
-    except (KeyError, TypeError) as exc:
-        raise DesignFileError(f"malformed design document ({exc!r})", where=source,
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+        if isinstance(exc, WfabError):
+            raise DesignFileError(f"malformed design document: {exc.what}", where=source,
+                                  hint="the file is truncated or was edited by hand") from exc
+        raise DesignFileError(f"malformed design document ({type(exc).__name__}: {str(exc)[:200]})", where=source,
                               hint="the file is truncated or was edited by hand") from exc
+    check_depth(root, source)
     if "key" in document and document["key"] != root.key:
         raise DesignFileError("design content key does not match its nodes", where=source,
                               hint="the file was edited or corrupted; re-export it from the source design")
@@ -74,6 +115,15 @@ def save_design(design: Shape, path: str | Path) -> Path:
     return path
 
 
+_WORKFLOWS: dict[str, str | None] = {}
+
+
+def design_workflow(path: str | Path) -> str | None:
+    """The ``workflow = "..."`` a loaded ``.py`` design file names (its material system), if any."""
+    workflow = _WORKFLOWS.get(str(Path(path).resolve()))
+    return str(workflow) if workflow else None
+
+
 def load_design(path: str | Path) -> Shape:
     """Load a design from a ``.py`` file (defining ``design``) or a ``.json`` document."""
     path = Path(path)
@@ -81,15 +131,15 @@ def load_design(path: str | Path) -> Shape:
         raise DesignFileError(f"design file {str(path)!r} does not exist", where=str(path),
                               hint="give the path of a .py file defining `design` or a .json design")
     if path.suffix == ".json":
-        try:
-            document = json.loads(path.read_text())
-        except json.JSONDecodeError as exc:
-            raise DesignFileError(f"invalid JSON ({exc.msg} at line {exc.lineno})", where=str(path)) from exc
-        return from_json(document, str(path))
+        return from_json(_read_json(path), str(path))
     try:
-        namespace = runpy.run_path(str(path), run_name="wfab_design")
+        with _load_timeout(path):
+            namespace = runpy.run_path(str(path), run_name="wfab_design")
     except WfabError:
         raise
+    except RecursionError as exc:
+        raise DesignFileError("the design file recursed too deeply while building the design", where=str(path),
+                              hint="combine many parts flat (wf.union(*parts)) instead of nesting") from exc
     except SyntaxError as exc:
         raise DesignFileError(f"syntax error: {exc.msg}", where=f"{path}:{exc.lineno}") from exc
     except Exception as exc:
@@ -97,7 +147,51 @@ def load_design(path: str | Path) -> Shape:
         where = f"{path}:{frame.lineno}" if frame else str(path)
         raise DesignFileError(f"the design file raised {type(exc).__name__}: {exc}", where=where) from exc
     design = namespace.get("design")
+    _WORKFLOWS[str(path.resolve())] = namespace.get("workflow")
     if not isinstance(design, Shape):
         raise DesignFileError("the design file does not define `design` as a wfab shape", where=str(path),
                               hint="end the file with `design = <your shape>`")
-    return design
+    return check_depth(design, str(path))
+
+
+def _read_json(path: Path):
+    try:
+        return json.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise DesignFileError("the JSON design file is not UTF-8 text", where=str(path),
+                              hint="the file is corrupt or not a design") from exc
+    except json.JSONDecodeError as exc:
+        raise DesignFileError(f"invalid JSON ({exc.msg} at line {exc.lineno})", where=str(path)) from exc
+    except RecursionError as exc:
+        raise DesignFileError("the JSON design nests too deeply to read", where=str(path),
+                              hint="the file is corrupt or not a design") from exc
+    except OSError as exc:
+        raise DesignFileError(f"cannot read the design file: {exc.strerror or exc}", where=str(path)) from exc
+
+
+@contextmanager
+def _load_timeout(path: Path) -> Iterator[None]:
+    """Stop a design file that runs longer than ``$WFAB_LOAD_TIMEOUT_S`` seconds (default 300; 0 disables).
+
+    Uses SIGALRM, so it applies in the main thread on POSIX only; elsewhere the file runs unbounded.
+    """
+    try:
+        seconds = float(os.environ.get(LOAD_TIMEOUT_ENV, DEFAULT_LOAD_TIMEOUT_S))
+    except ValueError:
+        seconds = DEFAULT_LOAD_TIMEOUT_S
+    usable = seconds > 0 and hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()
+    if not usable:
+        yield
+        return
+
+    def expire(signum, frame):
+        raise DesignFileError(f"the design file did not finish loading within {seconds:g} s", where=str(path),
+                              hint=f"look for an endless loop; set {LOAD_TIMEOUT_ENV} for designs that need longer")
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)

@@ -43,7 +43,7 @@ class SlabOutput:
 class InkjetKernel:
     """The design's fused inkjet kernel, loaded once, with its per-device inputs."""
 
-    def __init__(self, plan: InkjetPlan):
+    def __init__(self, plan: InkjetPlan, keep_fractions: bool = False):
         init_warp()
         self.plan = plan
         requests = attribute_requests(plan.design, [plan.attribute])
@@ -52,7 +52,7 @@ class InkjetKernel:
         self.module = load_generated(render_inkjet_module(self.program, key, plan.color))
         self.method = METHODS[plan.options.dither]
         self.k = 6 if plan.color else requests[0].width
-        self.store_fractions = plan.options.dither == "error-diffusion"
+        self.store_fractions = keep_fractions or plan.options.dither == "error-diffusion"
         self.store_rgba = plan.color and plan.options.fidelity
         self._device_state: dict[str, dict] = {}
         self._lock = threading.Lock()
