@@ -7,15 +7,24 @@ the patch's fidelity sums (inside count, realised counts, requested sums) in a f
 are identical on every device and no atomics race. Labels: 0 outside, ``m + 1`` material m, 255 where
 the body requires fractions that are undefined (the compiler reports those with the node and point).
 
+Loop-invariant code motion: the design's statements are hoisted to the cheapest loop level they allow (once
+per thread when they read only numbers and the layer, once per row when they read the row's y, else per
+voxel), with the voxel centre split into its components; every value keeps its float32 operations, so the
+labels do not change. Row and column loops are clipped to the grid, so hoisted statements never see a voxel
+outside it.
+
 Methods: 0 stochastic (``voxel_uniform`` of seed and global voxel), 1 blue noise (the cached tile), 2
 fractions only (error diffusion runs after, on ``fractions_out``).
 """
 
 from __future__ import annotations
 
+import re
+from dataclasses import replace
+
 from wfab.compilers.shared.voxel_run import UNDEFINED_LABEL
 from wfab.kernels.codegen import Program
-from wfab.kernels.render import TargetKernel, render_target_kernel
+from wfab.kernels.render import VOXEL_CENTRE, TargetKernel, render_target_kernel
 
 STOCHASTIC, BLUE_NOISE, FRACTIONS_ONLY = 0, 1, 2
 
@@ -30,12 +39,14 @@ SIGNATURE = """origin: wp.vec3, spacing: wp.vec3, z0: int, ny: int, nx: int, til
 LOOP_HEAD = """k, ty, tx = wp.tid()
 count_inside = int(0)
 {accumulators}
-for jj in range(tile):
-    j = ty * tile + jj
-    for ii in range(tile):
-        i = tx * tile + ii
-        if j < ny and i < nx:
-            p = {centre}"""
+pz = <pz>
+{per_thread}
+for j in range(ty * tile, wp.min(ty * tile + tile, ny)):
+    py = <py>
+{per_row}
+    for i in range(tx * tile, wp.min(tx * tile + tile, nx)):
+        px = <px>
+        p = wp.vec3(px, py, pz)"""
 IMPORTS = ("wfab.kernels.allocate.hashing", "wfab.kernels.allocate.blue_noise", "wfab.compilers.inkjet.color")
 
 ALLOCATE = """\
@@ -60,6 +71,39 @@ elif sdf <= 0.0:
 else:
     labels[k, j, i] = wp.uint8(0)
 """
+
+
+def centre_components(centre: str = VOXEL_CENTRE) -> list[str]:
+    """The three scalar expressions of the shared voxel-centre ``wp.vec3(x, y, z)`` expression."""
+    inner = " ".join(centre.split())[len("wp.vec3("):-1]
+    parts, depth, start = [], 0, 0
+    for index, char in enumerate(inner):
+        depth += {"(": 1, ")": -1}.get(char, 0)
+        if char == "," and depth == 0:
+            parts.append(inner[start:index].strip())
+            start = index + 1
+    return [*parts, inner[start:].strip()]
+
+
+_NAME = re.compile(r"[A-Za-z_]\w*")
+_POINT_COMPONENT = re.compile(r"\bp\[([012])\]")
+LEVEL_SEEDS = {"px": 2, "p": 2, "i": 2, "py": 1, "j": 1}
+"""Loop level of the names the head defines: 0 once per thread, 1 per row, 2 per voxel."""
+
+
+def hoist(lines: list[str]) -> tuple[list[str], list[str], list[str]]:
+    """The program's ``name = expr`` statements split by the loop level they depend on (thread, row, voxel).
+
+    ``p[0..2]`` become the centre's components ``px, py, pz``; a statement takes the deepest level of the
+    names it reads (unknown names, such as ``params`` and library functions, are level 0)."""
+    levels, split = dict(LEVEL_SEEDS), ([], [], [])
+    for line in lines:
+        line = _POINT_COMPONENT.sub(lambda match: "p" + "xyz"[int(match.group(1))], line)
+        name, expression = line.split(" = ", 1)
+        level = max((levels.get(ref, 0) for ref in _NAME.findall(expression)), default=0)
+        levels[name.strip()] = level
+        split[level].append(line)
+    return split
 
 
 def _pick_lines(n: int) -> list[str]:
@@ -106,10 +150,23 @@ def _fractions_lines(program: Program, key: str, color: bool) -> tuple[list[str]
     return lines, len(value.comps)
 
 
+def _head(per_thread: list[str], per_row: list[str]) -> str:
+    """The loop head with the hoisted statements in place (braces escaped for the later format)."""
+    def block(lines: list[str], depth: int) -> str:
+        return "\n".join(" " * depth + line.replace("{", "{{").replace("}", "}}") for line in lines)
+
+    head = LOOP_HEAD.replace("{per_thread}", block(per_thread, 0)).replace("{per_row}", block(per_row, 4))
+    for axis, expression in zip("xyz", centre_components(), strict=True):
+        head = head.replace(f"<p{axis}>", expression)
+    return head
+
+
 def render_inkjet_module(program: Program, key: str, color: bool) -> str:
     """Module source with the ``inkjet_tiles`` kernel for attribute ``key`` (fractions or RGBA)."""
     fraction_lines, n = _fractions_lines(program, key, color)
+    per_thread, per_row, per_voxel = hoist(program.lines)
     accumulators = "\n".join(f"acc_w{m} = wp.float64(0.0)\nacc_r{m} = int(0)" for m in range(n))
-    target = TargetKernel("inkjet_tiles", SIGNATURE, LOOP_HEAD, (*fraction_lines, *_allocate_lines(n)),
-                          tail=_store_sums(n), accumulators=accumulators, depth=12, imports=IMPORTS)
-    return render_target_kernel(program, target)
+    target = TargetKernel("inkjet_tiles", SIGNATURE, _head(per_thread, per_row),
+                          (*fraction_lines, *_allocate_lines(n)), tail=_store_sums(n), accumulators=accumulators,
+                          depth=8, imports=IMPORTS)
+    return render_target_kernel(replace(program, lines=per_voxel), target)
