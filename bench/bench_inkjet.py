@@ -1,9 +1,13 @@
-"""Benchmark: the 100 x 30 x 10 mm bar with a linear two-material gradient, J750 grid, end to end to PNG.
+"""Benchmark: the 100 x 30 x 10 mm bar with a two-material gradient, J750 grid, end to end to PNG.
 
-Fractions are authored directly (Agilus30 → Vero gradient along x). Prints, per allocator: voxels,
-samples/s, wall time, peak RSS and the stage timings (kernel, allocate, fidelity, encode, write).
+``--intent shore`` is the calibration bar (Shore A 65 -> 85 translated in the kernel to J750 fractions);
+``--intent fractions`` authors an Agilus30 -> Vero gradient directly. Per dither it prints the job's budget:
+wall and process CPU seconds, samples/s, bytes written, peak RSS and the load average before and after,
+then the stages (``*_thread_s`` summed over threads, ``*_s`` wall) and the fidelity per material.
+``--cli`` runs each job as ``wfab compile`` in a fresh process (start-up and kernel load included).
 Usage: python bench/bench_inkjet.py [--dither stochastic,blue-noise,error-diffusion] [--device cpu|cuda]
-       [--size 100,30,10] [--shape box|ellipsoid] [--out /tmp/wfab-bench]
+       [--size 100,30,10] [--shape box|ellipsoid] [--intent shore|fractions] [--cli] [--repeat N]
+The thin-slab fidelity case: --size 100,30,1 --dither error-diffusion.
 The paper's largest job: --size 159,131,169 --shape ellipsoid --device cuda (3.6e10 voxels).
 """
 
@@ -11,11 +15,20 @@ from __future__ import annotations
 
 import argparse
 import json
-import resource
 import shutil
-import time
+import subprocess
+import sys
+from pathlib import Path
+
+from budget import Run, folder_bytes, stage_table
 
 import wfab as wf
+
+DESIGN_FILE = """import wfab as wf
+size = {size!r}
+body = wf.box(size) if {shape!r} == "box" else wf.ellipsoid(tuple(v / 2 for v in size))
+design = body.with_attribute("shore_hardness", wf.linear(65.0, 85.0, (-0.38 * size[0], 0, 0), (0.38 * size[0], 0, 0)))
+"""
 
 
 def shore_body(size, shape: str = "box"):
@@ -33,7 +46,35 @@ def gradient_body(size, shape: str = "box"):
     return body.with_attribute("volume_fractions", wf.linear(soft, rigid, (-0.38 * x, 0, 0), (0.38 * x, 0, 0)))
 
 
-def main() -> None:
+def compile_in_process(args, design, dither: str, out: Path) -> dict:
+    return wf.compile(design, "inkjet", out, dither=dither, device=args.device, fidelity=not args.no_fidelity,
+                      gcvf=False, force=True).to_dict()
+
+
+def compile_with_cli(args, dither: str, out: Path) -> dict:
+    """``wfab compile`` of the Shore bar's design file in a fresh process; returns its manifest."""
+    design_file = Path(args.out) / "bench_design.py"
+    design_file.write_text(DESIGN_FILE.format(size=tuple(float(v) for v in args.size.split(",")), shape=args.shape))
+    command = [sys.executable, "-m", "wfab", "compile", str(design_file), "--target", "inkjet", "-o", str(out),
+               "--force", "--quiet", "--set", f"dither={dither}", "--set", f"device={args.device}",
+               "--set", "gcvf=false", "--set", f"fidelity={str(not args.no_fidelity).lower()}"]
+    subprocess.run(command, check=True)
+    return json.loads((out / "manifest.json").read_text())
+
+
+def report(dither: str, args, manifest: dict, run: Run, out: Path) -> None:
+    voxels = manifest["voxels"]["grid"]
+    mode = "cli" if args.cli else "in-process"
+    print(f"{dither:16s} {args.intent:9s} {mode:10s} device {args.device}  {voxels:.3e} voxels  "
+          + run.summary(voxels, folder_bytes(out)))
+    print("   stages:", stage_table(manifest["timings"]))
+    for name, entry in (manifest["fidelity"] or {}).get("materials", {}).items():
+        print(f"   {name}: requested {entry['requested_fraction']:.5f} realised {entry['realised_fraction']:.5f}"
+              f" MAE3D {entry['window_mae_3d']:.4f} MAE2D {entry['window_mae_2d']:.4f}"
+              f" worst layer dev {entry['worst_layer_deviation']:+.4f}")
+
+
+def parse() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--dither", default="stochastic,blue-noise,error-diffusion")
     parser.add_argument("--device", default="cpu")
@@ -42,28 +83,28 @@ def main() -> None:
     parser.add_argument("--no-fidelity", action="store_true")
     parser.add_argument("--shape", default="box", choices=["box", "ellipsoid"])
     parser.add_argument("--keep", action="store_true", help="keep the output folders")
-    parser.add_argument("--intent", default="fractions", choices=["fractions", "shore"],
-                        help="author fractions directly, or Shore hardness translated in the kernel")
-    args = parser.parse_args()
+    parser.add_argument("--intent", default="shore", choices=["fractions", "shore"],
+                        help="Shore hardness translated in the kernel (the calibration bar), or fractions authored")
+    parser.add_argument("--cli", action="store_true", help="run `wfab compile` in a fresh process per job")
+    parser.add_argument("--repeat", type=int, default=1)
+    return parser.parse_args()
+
+
+def main() -> None:
+    args = parse()
+    if args.cli and args.intent != "shore":
+        raise SystemExit("--cli benchmarks the Shore bar's design file only (--intent shore)")
     make = gradient_body if args.intent == "fractions" else shore_body
     design = make(tuple(float(v) for v in args.size.split(",")), args.shape)
-    wf.compile(design, "inkjet", args.out + "/warm", coarse=True, device=args.device, gcvf=False)  # compile kernels
-    for dither in args.dither.split(","):
-        out = f"{args.out}/{dither}"
-        start = time.perf_counter()
-        manifest = wf.compile(design, "inkjet", out, dither=dither, device=args.device,
-                              fidelity=not args.no_fidelity, gcvf=False).to_dict()
-        wall = time.perf_counter() - start
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-        voxels = manifest["voxels"]["grid"]
-        fidelity = manifest["fidelity"]["materials"] if manifest["fidelity"] else {}
-        print(f"{dither:16s} {args.intent:9s} device {args.device}  {voxels:.3e} voxels  wall {wall:6.2f} s  "
-              f"{voxels / wall / 1e6:7.1f} M samples/s  peak RSS {peak:.0f} MiB")
-        print("   stages:", json.dumps({k: round(v, 2) for k, v in manifest["timings"].items()}))
-        for name, entry in fidelity.items():
-            print(f"   {name}: requested {entry['requested_fraction']:.4f} realised {entry['realised_fraction']:.4f}"
-                  f" MAE3D {entry['window_mae_3d']:.4f} MAE2D {entry['window_mae_2d']:.4f}"
-                  f" worst layer dev {entry['worst_layer_deviation']:+.4f}")
+    Path(args.out).mkdir(parents=True, exist_ok=True)
+    wf.compile(design, "inkjet", Path(args.out) / "warm", coarse=True, device=args.device, gcvf=False,
+               force=True)  # compiles the kernels (cached on disk for --cli too)
+    for dither in args.dither.split(",") * args.repeat:
+        out = Path(args.out) / dither
+        with Run() as run:
+            manifest = compile_with_cli(args, dither, out) if args.cli else compile_in_process(args, design, dither,
+                                                                                                out)
+        report(dither, args, manifest, run, out)
         if not args.keep:
             shutil.rmtree(out, ignore_errors=True)
 
