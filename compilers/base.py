@@ -127,8 +127,10 @@ def compile_design(design, target: str, out, progress: Progress | None = None, w
     folder is an error, and a previous wfab output is replaced only with ``force=True``.
     """
     from wfab.compilers.staging import check_output_target, replacing_allowed
+    from wfab.design_io import check_depth
     from wfab.lowering import resolve_for
 
+    check_depth(design)
     compiler = get_compiler(target)
     opts = compiler.make_options(**options)
     out = check_output_target(out, force)

@@ -209,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
     except WfabError as error:
         if args.debug:
             raise
-        print(f"wfab: error: {type(error).__name__}: {error}", file=sys.stderr)
+        print(f"wfab: error: {type(error).__name__}: {' '.join(str(error).split())}", file=sys.stderr)  # one line
         return 1
 
 

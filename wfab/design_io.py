@@ -7,6 +7,7 @@ JSON layout: ``{"wfab_design": 1, "root": <id>, "nodes": [{"id", "op", "static",
 from __future__ import annotations
 
 import json
+import math
 import os
 import runpy
 import signal
@@ -88,9 +89,15 @@ def from_json(document: dict, source: str = "<json>") -> Shape:
                 raise DesignFileError(f"unknown op {entry['op']!r} in node {entry.get('id')!r}", where=source,
                                       hint="the file was written by a newer wfab")
             children = tuple(built[c] for c in entry["children"])
-            built[entry["id"]] = Node(entry["op"], _tuples(entry["static"]), tuple(entry["params"]), children,
-                                      name=entry.get("name", ""), site=entry.get("site") or source)
+            node = Node(entry["op"], _tuples(entry["static"]), tuple(entry["params"]), children,
+                        name=str(entry.get("name", "")), site=str(entry.get("site") or source))
+            if not all(math.isfinite(p) for p in node.params):
+                raise DesignFileError(f"node {entry['id']!r} ({entry['op']}) holds a non-finite number", where=source,
+                                      hint="numbers in a design are finite; the file was edited or corrupted")
+            built[entry["id"]] = node
         root = built[document["root"]]
+    except DesignFileError:
+        raise
     except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
         if isinstance(exc, WfabError):
             raise DesignFileError(f"malformed design document: {exc.what}", where=source,

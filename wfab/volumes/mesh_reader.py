@@ -6,6 +6,7 @@ textures (UV + image) are kept as RGBA in 0..1 so a body can carry its colour as
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -103,11 +104,13 @@ def _load(path: Path):
     if not path.is_file():
         raise VolumeReadError("file not found", str(path), "check the path")
     try:
-        loaded = trimesh.load(str(path), process=False)
-        if isinstance(loaded, trimesh.Scene):
-            loaded = loaded.to_geometry() if len(loaded.geometry) else None
-        if loaded is not None and hasattr(loaded, "merge_vertices"):
-            loaded.merge_vertices()  # STL stores each corner apart; sign queries need shared vertices
+        with warnings.catch_warnings():  # numpy warnings from trimesh on bad numbers; the checks below name them
+            warnings.simplefilter("ignore", RuntimeWarning)
+            loaded = trimesh.load(str(path), process=False)
+            if isinstance(loaded, trimesh.Scene):
+                loaded = loaded.to_geometry() if len(loaded.geometry) else None
+            if loaded is not None and hasattr(loaded, "merge_vertices"):
+                loaded.merge_vertices()  # STL stores each corner apart; sign queries need shared vertices
     except ImportError as error:
         raise MissingDependencyError(f"reading {path.suffix} meshes needs {error.name or error}", str(path),
                                      f"pip install {error.name or 'lxml networkx'}") from error

@@ -1,0 +1,4 @@
+# Corpus: the file never sets `design`.
+import wfab as wf
+
+part = wf.sphere(3)

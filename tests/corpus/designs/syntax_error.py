@@ -1,0 +1,4 @@
+# Corpus: a design file with a syntax error.
+import wfab as wf
+
+design = wf.sphere(10

@@ -1,0 +1,2 @@
+# Corpus: `design` is not a wfab shape.
+design = "a sphere, please"
