@@ -39,14 +39,16 @@ class SectionPlane:
 
 @dataclass
 class TransferFunction:
-    """Colour and opacity of the volume rendering over the scalar window ``[low, high]`` (None: data range).
+    """Colour and opacity over the scalar window ``[low, high]`` (None: the field's range inside the body).
 
-    Opacity ramps linearly from ``opacity_low`` at ``low`` to ``opacity_high`` at ``high``; outside the body
-    and where the attribute is undefined the volume is transparent.
+    ``window`` narrows that range to fractions of it (the web app's sliders). Opacity ramps linearly from
+    ``opacity_low`` at the window's low end to ``opacity_high`` at its high end; below the window, outside the
+    body and where the attribute is undefined the volume is transparent.
     """
 
     low: float | None = None
     high: float | None = None
+    window: tuple[float, float] = (0.0, 1.0)
     opacity_low: float = 0.05
     opacity_high: float = 0.6
     cmap: str = "viridis"
@@ -71,6 +73,8 @@ def data_range(image, settings: SceneSettings) -> tuple[float, float]:
     lo, hi = (float(values[inside].min()), float(values[inside].max())) if inside.any() else (0.0, 1.0)
     lo = lo if settings.transfer.low is None else float(settings.transfer.low)
     hi = hi if settings.transfer.high is None else float(settings.transfer.high)
+    start, stop = sorted(float(f) for f in settings.transfer.window)
+    lo, hi = lo + start * (hi - lo), lo + stop * (hi - lo)
     return (lo, hi) if hi > lo else (lo - 0.5, lo + 0.5)
 
 

@@ -81,6 +81,9 @@ def build_parser(target: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--view", default="iso", choices=("iso", "top", "front", "section"),
                    help="camera: isometric, top (-z), front (+y), or a section through the centre")
 
+    from .cli_view import add_view_parser
+
+    add_view_parser(sub)
     sub.add_parser("models", help="list the registered translation models")
     sub.add_parser("targets", help="list the registered compilers")
     return parser
@@ -176,6 +179,12 @@ def _cmd_preview(args) -> int:
     return 0
 
 
+def _cmd_view(args) -> int:
+    from .cli_view import cmd_view
+
+    return cmd_view(args)
+
+
 def _cmd_models(args) -> int:
     from .models import format_models
 
@@ -193,7 +202,8 @@ def _cmd_targets(args) -> int:
 
 
 COMMANDS = {"info": _cmd_info, "sample": _cmd_sample, "explain": _cmd_explain, "compile": _cmd_compile,
-            "models": _cmd_models, "targets": _cmd_targets, "preview": _cmd_preview}
+            "models": _cmd_models, "targets": _cmd_targets, "preview": _cmd_preview,
+            "view": _cmd_view}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,56 @@
+"""``wfab view``: the browser viewer for a design, a compiled slice stack (inkjet/raster output folder) or
+a G-code file. Serves on 127.0.0.1 by default and prints the URL; Ctrl-C stops it.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+GCODE_SUFFIXES = (".gcode", ".gco", ".g")
+
+
+def add_view_parser(sub) -> None:
+    """Register the ``view`` subcommand on the CLI's subparsers."""
+    p = sub.add_parser("view", help="interactive viewer in the browser: a design, an output folder or G-code")
+    p.add_argument("path", help="design file, compiled output folder (manifest.json) or .gcode file")
+    p.add_argument("--target", help="also show the realization attributes this compiler needs")
+    p.add_argument("--workflow", help="workflow tag for the resolver")
+    p.add_argument("--port", type=int, default=0, help="port to serve on (default: any free port)")
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
+    p.add_argument("--coarse", type=int, default=48, help="voxels on the longest side of the first sampling")
+    p.add_argument("--fine", type=int, default=128, help="voxels on the longest side of the refined sampling")
+    p.add_argument("--device", help="Warp device for sampling (default: CUDA when present, else cpu)")
+
+
+def build_view_app(args: argparse.Namespace):
+    """The app for ``args.path``: a stack viewer, a G-code viewer or a design viewer."""
+    path = Path(args.path)
+    if path.is_dir():
+        from wfab.viewer.output_app import StackApp
+        from wfab.viewer.stack import read_stack
+
+        return StackApp(read_stack(path))
+    if path.suffix.lower() in GCODE_SUFFIXES:
+        from wfab.viewer.gcode import read_gcode
+        from wfab.viewer.output_app import ToolpathApp
+
+        return ToolpathApp(read_gcode(path))
+    from wfab.viewer.design_app import DesignApp
+    from wfab.viewer.fields import DesignFields
+
+    from .design_io import load_design
+
+    fields = DesignFields(load_design(args.path), args.target, args.workflow, args.device)
+    return DesignApp(fields, coarse=args.coarse, fine=args.fine)
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    """Build the app, serve it until interrupted, and report the stop."""
+    app = build_view_app(args)
+    try:
+        app.serve(port=args.port, host=args.host)
+    except KeyboardInterrupt:
+        pass
+    print("wfab view: stopped", flush=True)
+    return 0
