@@ -1,122 +1,39 @@
-"""The compiler contract shared by every fabrication target, and the compiler registry.
-
-A compiler declares the attributes it requires, validates a :class:`Plan` before any heavy work, runs slab
-by slab reporting ``progress(stage, fraction)``, writes into a temporary sibling of the output that is
-renamed when complete, and returns a :class:`Manifest`. Third-party compilers register through the
-``wfab.compilers`` entry-point group.
+"""Running compiles: the registry of targets (built-in and ``wfab.compilers`` entry points) and
+:func:`compile_design` (``wfab.compile``). The contract a target implements is :mod:`wfab.compilers.contract`
+(re-exported here).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import json
-from collections.abc import Callable
 from contextlib import nullcontext
-from dataclasses import dataclass, field
 from importlib.metadata import entry_points
-from pathlib import Path
-from typing import Any, ClassVar
 
 from wfab.errors import PlanError
 
-Progress = Callable[[str, float], None]
+from . import builtin  # noqa: E402, F401, I001  (after the contract: the built-in compilers register themselves)
+from .contract import Compiler, Manifest, Plan, Progress, no_progress, register_compiler, registered
 
-
-def no_progress(stage: str, fraction: float) -> None:
-    """A progress callback that ignores everything."""
-
-
-@dataclass
-class Plan:
-    """Everything a compiler decided before running: validated, cheap to build, printable."""
-
-    compiler: str
-    design: Any
-    options: Any
-    details: dict[str, Any] = field(default_factory=dict)
-
-
-@dataclass
-class Manifest:
-    """What a compile wrote: files, grid, materials, counts, seed, timings and fidelity report."""
-
-    target: str
-    out: str
-    files: list[str] = field(default_factory=list)
-    data: dict[str, Any] = field(default_factory=dict)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"target": self.target, "out": self.out, "files": self.files, **self.data}
-
-    def write(self, path: Path) -> Path:
-        path.write_text(json.dumps(self.to_dict(), indent=2, default=_json_default))
-        return path
-
-
-def _json_default(value):
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    if dataclasses.is_dataclass(value):
-        return dataclasses.asdict(value)
-    return str(value)
-
-
-class Compiler:
-    """Base class: subclasses set ``name``, ``requires``, ``Options`` and implement plan/run."""
-
-    name: ClassVar[str] = ""
-    requires: ClassVar[frozenset[str]] = frozenset()
-    Options: ClassVar[type] = object
-    description: ClassVar[str] = ""
-
-    def required_attributes(self, design, options) -> set[str]:
-        """Attributes the resolver must supply for this design and these options."""
-        return set(self.requires)
-
-    def plan(self, design, options, out: Path | None = None) -> Plan:
-        raise NotImplementedError
-
-    def run(self, plan: Plan, out: Path, progress: Progress | None = None) -> Manifest:
-        raise NotImplementedError
-
-    def make_options(self, **values) -> Any:
-        """Build ``Options`` from keywords, with a clear error for unknown or bad ones."""
-        known = {f.name for f in dataclasses.fields(self.Options)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise PlanError(f"unknown option(s) {unknown} for target {self.name!r}",
-                            hint=f"options: {', '.join(sorted(known))}")
-        return self.Options(**values)
-
-
-_REGISTRY: dict[str, type[Compiler]] = {}
-
-
-def register_compiler(cls: type[Compiler]) -> type[Compiler]:
-    """Class decorator: make a compiler available by its ``name``."""
-    _REGISTRY[cls.name] = cls
-    return cls
+__all__ = ["Compiler", "Manifest", "Plan", "Progress", "compile_design", "compiler_names", "get_compiler",
+           "no_progress", "register_compiler"]
 
 
 def _load_builtin_and_plugins() -> None:
-    from . import builtin  # noqa: F401  (registers the built-in compilers)
-
     for entry in entry_points(group="wfab.compilers"):
-        if entry.name not in _REGISTRY:
+        if entry.name not in registered():
             register_compiler(entry.load())
 
 
 def compiler_names() -> list[str]:
     _load_builtin_and_plugins()
-    return sorted(_REGISTRY)
+    return sorted(registered())
 
 
 def get_compiler(name: str) -> Compiler:
     """The compiler registered as ``name``."""
     _load_builtin_and_plugins()
-    if name not in _REGISTRY:
-        raise PlanError(f"no compiler named {name!r}", hint=f"targets: {', '.join(sorted(_REGISTRY)) or 'none'}")
-    return _REGISTRY[name]()
+    if name not in registered():
+        raise PlanError(f"no compiler named {name!r}", hint=f"targets: {', '.join(sorted(registered())) or 'none'}")
+    return registered()[name]()
 
 
 def compile_design(design, target: str, out, progress: Progress | None = None, workflow: str | None = None,

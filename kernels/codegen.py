@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 
 from wfab.errors import DesignError
 from wfab.ir import Node
+from wfab.primitives import is_primitive, primitive
+from wfab.requests import AttrRequest
 from wfab.resolvers import resolver_for
 
 UNARY_WARP = {"neg": "(-{0})", "abs": "wp.abs({0})", "sin": "wp.sin({0})", "cos": "wp.cos({0})",
@@ -29,29 +31,6 @@ BINARY_WARP = {"add": "({0} + {1})", "sub": "({0} - {1})", "mul": "({0} * {1})",
                "lt": "flag({0} < {1})", "le": "flag({0} <= {1})", "gt": "flag({0} > {1})",
                "ge": "flag({0} >= {1})", "and": "flag({0} != 0.0 and {1} != 0.0)",
                "or": "flag({0} != 0.0 or {1} != 0.0)"}
-PRIMITIVE_CALLS = {"sphere": "sdf_sphere({p}, {0})", "box": "sdf_box({p}, 0.5 * {0}, 0.5 * {1}, 0.5 * {2})",
-                   "rounded_box": "sdf_rounded_box({p}, 0.5 * {0}, 0.5 * {1}, 0.5 * {2}, {3})",
-                   "cylinder": "sdf_cylinder({p}, {0}, {1})", "cone": "sdf_cone({p}, {0}, {1}, {2})",
-                   "capsule": "sdf_capsule({p}, wp.vec3({0}, {1}, {2}), wp.vec3({3}, {4}, {5}), {6})",
-                   "torus": "sdf_torus({p}, {0}, {1})", "ellipsoid": "sdf_ellipsoid({p}, {0}, {1}, {2})",
-                   "plane": "sdf_plane({p}, {0}, {1}, {2}, {3})", "gyroid": "sdf_gyroid({p}, {0}, {1})",
-                   "schwarz_p": "sdf_schwarz_p({p}, {0}, {1})", "diamond": "sdf_diamond({p}, {0}, {1})"}
-
-
-@dataclass(frozen=True)
-class AttrRequest:
-    """One requested attribute: name, type, width, and the material order for fractions."""
-
-    name: str
-    type: str
-    width: int
-    materials: tuple[str, ...] = ()
-
-    @property
-    def key(self) -> str:
-        return f"{self.name}:{self.type}"
-
-
 @dataclass
 class Value:
     """A lowered attribute value: component variables and a bool defined flag."""
@@ -181,9 +160,11 @@ class Lowering:
         """Lower a geometry node at point variable ``p``; returns (sdf var, {key: Value})."""
         keys = tuple(k for k in keys if self.provides(node, k))
         op = node.op
-        if op in PRIMITIVE_CALLS:
-            args = self.load_params(node)
-            return self.emit(PRIMITIVE_CALLS[op].format(*args, p=p), "d"), {}
+        if is_primitive(op):
+            shape = primitive(op)
+            if shape.warp_module is not None:
+                self.add_import(shape.warp_module.__name__)
+            return self.emit(shape.warp.format(*self.load_params(node), p=p), "d"), {}
         if op in self.geometry_lowerers:
             return self.geometry_lowerers[op](self, node, p, margin, keys)
         handler = getattr(self, f"_geom_{op}", None)

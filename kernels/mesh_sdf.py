@@ -35,7 +35,7 @@ _COLUMN_JITTER = (0.000137, 0.000291)
 
 
 @wp.func
-def _closest_query(mesh: wp.uint64, point: wp.vec3, max_distance: float, method: int):
+def closest_query(mesh: wp.uint64, point: wp.vec3, max_distance: float, method: int):
     if method == 0:
         return wp.mesh_query_point_sign_winding_number(mesh, point, max_distance, 2.0, 0.5)
     if method == 1:
@@ -49,7 +49,7 @@ def _signed_distance_kernel(mesh: wp.uint64, points: wp.array(dtype=wp.vec3), ma
                             face: wp.array(dtype=wp.int32), bary: wp.array(dtype=wp.vec2)):
     tid = wp.tid()
     point = points[tid]
-    query = _closest_query(mesh, point, max_distance, method)
+    query = closest_query(mesh, point, max_distance, method)
     if query.result:
         closest = wp.mesh_eval_position(mesh, query.face, query.u, query.v)
         distance[tid] = query.sign * wp.length(point - closest)

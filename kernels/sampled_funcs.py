@@ -11,7 +11,7 @@ data never recompiles. The data's cell box is ``-0.5 <= q <= n - 0.5`` on every 
 
 import warp as wp
 
-from wfab.kernels.mesh_sdf import _closest_query
+from wfab.kernels.mesh_sdf import closest_query
 
 wp.set_module_options({"enable_backward": False})
 
@@ -136,7 +136,7 @@ def mesh_signed_distance(mesh: wp.uint64, p: wp.vec3, lo: wp.vec3, hi: wp.vec3, 
     box = aabb_distance(p, lo, hi)
     if box > band:
         return box
-    query = _closest_query(mesh, p, band, method)
+    query = closest_query(mesh, p, band, method)
     if query.result:
         return query.sign * wp.length(p - wp.mesh_eval_position(mesh, query.face, query.u, query.v))
     return mesh_ray_vote_sign(mesh, p) * wp.max(band, box)

@@ -10,12 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wfab import attributes
-from wfab.analysis import attribute_catalog, resolve_key
-from wfab.errors import AttributeTypeError, DesignError
+from wfab.errors import DesignError
 from wfab.geometry import root_node
+from wfab.requests import AttrRequest, attribute_requests
 
-from .codegen import AttrRequest
 from .device import resolve_device
 from .grid import Grid, LayerGrid
 from .launch import CompiledDesign, compiled
@@ -23,27 +21,6 @@ from .schedule import SlabPlan, run_slabs
 
 POINT_CHUNK = 1 << 22
 SLAB_BUDGET_BYTES = 64 << 20
-
-
-def attribute_requests(design, names: Sequence[str] | str | None) -> list[AttrRequest]:
-    """Turn attribute names into kernel :class:`AttrRequest` in the given order."""
-    root = root_node(design)
-    catalog = attribute_catalog(root)
-    names = [names] if isinstance(names, str) else list(names or [])
-    requests = []
-    for requested in names:
-        info = resolve_key(root, requested, catalog)
-        if info.type == "fractions":
-            materials = tuple(sorted(info.materials))
-            if not materials:
-                raise AttributeTypeError(f"fractions attribute {info.name!r} has no materials in this design",
-                                         hint="attach it with wf.fractions(name=value, ...) somewhere")
-            requests.append(AttrRequest(info.name, "fractions", len(materials), materials))
-        else:
-            requests.append(AttrRequest(info.name, info.type, attributes.TYPES[info.type]))
-    if len({r.key for r in requests}) != len(requests):
-        raise DesignError("an attribute was requested twice", hint=f"requested: {names}")
-    return requests
 
 
 def split_outputs(requests: list[AttrRequest], values: np.ndarray, defined: np.ndarray) -> tuple[dict, dict]:

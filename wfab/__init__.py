@@ -7,6 +7,7 @@ slab in generated Warp kernels, for inkjet, extrusion and slicer targets.
 
 from . import models  # noqa: E402  (registers the built-in translation models)
 from .attributes import AttributeSpec, declare_attribute
+from .defined import check_defined
 from .errors import (
     AttributeTypeError,
     DesignError,
@@ -67,6 +68,7 @@ from .geometry import (
     gyroid,
     intersection,
     plane,
+    register_primitive,
     rounded_box,
     schwarz_p,
     sphere,
@@ -74,6 +76,7 @@ from .geometry import (
     union,
 )
 from .gradients import boundary, cylindrical, linear, periodic, radial, spherical
+from .primitives import Primitive
 from .resolver import resolve
 from .sampled import SampledShape, height_map, image_plate, mesh, threshold, volume
 from .sampling import (
@@ -90,7 +93,7 @@ from .sampling import (
     sample_polyline,
 )
 from .table_nd import LookupNDModel, TableND, lookupnd
-from .translation import TranslationModel, check_defined, translate
+from .translation import TranslationModel, translate
 
 __version__ = "0.1.0"
 
@@ -114,7 +117,7 @@ __all__ = [
     "cone", "constant", "cos", "cylinder", "cylindrical", "declare_attribute", "diamond", "difference",
     "ellipsoid", "exp", "field", "floor", "fract", "fractions", "gyroid", "intersection", "length", "lerp",
     "linear", "log", "log10", "max", "min", "periodic", "plane", "pow", "radial", "require_defined",
-    "rounded_box", "sample", "sample_grid", "sample_layers", "sample_polyline",
+    "rounded_box", "register_primitive", "Primitive", "sample", "sample_grid", "sample_layers", "sample_polyline",
     "LayerGrid", "LayerSample", "PolylineSample", "schwarz_p", "sign", "sin", "smoothstep", "sphere", "spherical",
     "sqrt", "tan", "torus", "union", "vec3", "vec4", "where",
 ]

@@ -42,11 +42,9 @@ def check_field_type(name: str, type_: str, field: Field) -> None:
 
 
 def attach_attribute(shape, name: str, value, type_: str | None):
-    """A new shape: ``shape`` carrying ``value`` as attribute ``name`` over its domain."""
-    from .geometry import Shape
-
+    """The node of ``shape`` carrying ``value`` as attribute ``name`` over its domain."""
     base, _ = attributes.parse_key(name)
     type_ = resolve_type(name, type_)
     field = as_field(value)
     check_field_type(base, type_, field)
-    return Shape(Node("attribute", (base, type_), (), (shape.node, field.node)))
+    return Node("attribute", (base, type_), (), (shape.node, field.node))

@@ -11,32 +11,11 @@ import itertools
 
 import numpy as np
 
+from .errors import DesignError
 from .ir import Node
+from .primitives import is_primitive, primitive
 
 Box = tuple[np.ndarray, np.ndarray] | None
-
-
-def _primitive(node: Node) -> Box:
-    p = node.params
-    if node.op == "sphere":
-        half = np.full(3, p[0])
-    elif node.op in ("box", "rounded_box"):
-        half = np.array(p[:3]) / 2
-    elif node.op == "cylinder":
-        half = np.array([p[0], p[0], p[1] / 2])
-    elif node.op == "cone":
-        r = max(p[0], p[1])
-        half = np.array([r, r, p[2] / 2])
-    elif node.op == "capsule":
-        a, b, r = np.array(p[0:3]), np.array(p[3:6]), p[6]
-        return np.minimum(a, b) - r, np.maximum(a, b) + r
-    elif node.op == "torus":
-        half = np.array([p[0] + p[1], p[0] + p[1], p[1]])
-    elif node.op == "ellipsoid":
-        half = np.array(p[:3])
-    else:  # plane and lattices
-        return None
-    return -half, half
 
 
 def _transform(box: Box, node: Node) -> Box:
@@ -86,4 +65,7 @@ def shape_bounds(node: Node) -> Box:
         inner = shape_bounds(node.children[0])
         grow = node.params[0] if op == "offset" else node.params[0] / 2
         return None if inner is None else (inner[0] - grow, inner[1] + grow)
-    return _primitive(node)
+    if is_primitive(op):
+        return primitive(op).box(node.params)
+    raise DesignError(f"no bounds known for op {op!r}", where=node.label(),
+                      hint="register geometry ops with their bounds (wfab.primitives.register_primitive)")

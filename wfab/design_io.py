@@ -20,7 +20,7 @@ from pathlib import Path
 
 from .errors import DesignError, DesignFileError, WfabError
 from .geometry import Shape, root_node
-from .ir import OP_INDEX, Node
+from .ir import Node, is_op
 
 FORMAT_VERSION = 1
 MAX_DEPTH = 250  # levels of nesting the recursive passes (bounds, lowering, keys) handle within Python's stack
@@ -85,7 +85,7 @@ def from_json(document: dict, source: str = "<json>") -> Shape:
     built: dict[int, Node] = {}
     try:
         for entry in document["nodes"]:
-            if not isinstance(entry, dict) or not isinstance(entry["op"], str) or entry["op"] not in OP_INDEX:
+            if not isinstance(entry, dict) or not isinstance(entry["op"], str) or not is_op(entry["op"]):
                 raise DesignFileError(f"unknown op {entry['op']!r} in node {entry.get('id')!r}", where=source,
                                       hint="the file was written by a newer wfab")
             children = tuple(built[c] for c in entry["children"])

@@ -12,8 +12,12 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
+from .attach import attach_attribute
+from .bounds import shape_bounds
 from .errors import DesignError
 from .ir import Node
+from .primitives import Primitive, primitive_node
+from .primitives import register_primitive as _register
 
 Vec3 = Sequence[float]
 ResolverSpec = str | Callable
@@ -101,9 +105,7 @@ class Shape:
 
     def with_attribute(self, name: str, value, type: str | None = None) -> Shape:
         """Attach a field for attribute ``name`` over this shape's domain (overrides children's)."""
-        from .attach import attach_attribute
-
-        return attach_attribute(self, name, value, type)
+        return Shape(attach_attribute(self, name, value, type))
 
     # -- booleans -------------------------------------------------------------------------------------
     def __or__(self, other: Shape) -> Shape:
@@ -117,8 +119,6 @@ class Shape:
 
     def bounds(self):
         """Exact axis-aligned bounds ``(lo, hi)`` in mm, or None when unbounded."""
-        from .bounds import shape_bounds
-
         return shape_bounds(self.node)
 
 
@@ -269,3 +269,15 @@ def root_node(design) -> Node:
         return design
     raise DesignError(f"expected a design (wf shape), got {type(design).__name__}",
                       hint="build one with wf.box(...), wf.sphere(...), ...")
+
+
+def register_primitive(primitive: Primitive) -> Callable[..., Shape]:
+    """Register a geometry primitive (:class:`wfab.primitives.Primitive`); returns ``make(*params) -> Shape``."""
+    _register(primitive)
+
+    def make(*params: float) -> Shape:
+        return Shape(primitive_node(primitive.op, params))
+
+    make.__name__ = primitive.op
+    make.__doc__ = f"{primitive.op}({', '.join(primitive.params)}) mm: a registered geometry primitive."
+    return make

@@ -39,9 +39,22 @@ OPS: tuple[str, ...] = (
     "lookupnd",
 )
 OP_INDEX = {name: i for i, name in enumerate(OPS)}
+_REGISTERED_OPS: set[str] = set()  # ops added by extensions (primitives), keyed by name, not index
 
-GEOMETRY_OPS = frozenset(OPS[:21]) | {"translate_attrs", "sampled_geometry"}
-PRIMITIVE_OPS = frozenset(OPS[:12])
+
+def register_op(name: str) -> None:
+    """Make ``name`` a valid op code (built-ins keep their index; extension ops are keyed by name)."""
+    if name not in OP_INDEX:
+        _REGISTERED_OPS.add(name)
+
+
+def is_op(name: str) -> bool:
+    return name in OP_INDEX or name in _REGISTERED_OPS
+
+
+def op_code(name: str) -> int | str:
+    """What the content key records for an op: its saved-design index, or its name for extension ops."""
+    return OP_INDEX.get(name, name)
 
 
 _ROOT = Path(__file__).resolve().parent.parent
@@ -80,8 +93,9 @@ class Node:
     site: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
-        if self.op not in OP_INDEX:
-            raise DesignError(f"unknown op code {self.op!r}", hint=f"known ops: {', '.join(OPS)}")
+        if not is_op(self.op):
+            raise DesignError(f"unknown op code {self.op!r}",
+                              hint=f"known ops: {', '.join([*OPS, *sorted(_REGISTERED_OPS)])}")
         object.__setattr__(self, "params", tuple(float(p) for p in self.params))
         if not self.site:
             object.__setattr__(self, "site", _creation_site())
@@ -142,7 +156,7 @@ def _canonical_static(value: Any) -> Any:
 
 def _digest(node: Node, with_params: bool) -> str:
     child_keys = [c.key if with_params else c.structure_key for c in node.children]
-    record = [OP_INDEX[node.op], _canonical_static(node.static), child_keys]
+    record = [op_code(node.op), _canonical_static(node.static), child_keys]
     record.append([repr(p) for p in node.params] if with_params else len(node.params))
     text = json.dumps(record, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:32]

@@ -15,8 +15,9 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 
 from .errors import DesignError
+from .models_builtin import builtin_models
 from .models_kinds import ExpressionModel, Lookup1DModel, Lookup2DModel
-from .translation import Key, TranslationModel
+from .translation import Key, TranslationModel, set_model_finder
 
 _REGISTRY: dict[str, TranslationModel] = {}
 _BUILTINS_LOADED = False
@@ -26,8 +27,6 @@ def _ensure_builtins() -> None:
     global _BUILTINS_LOADED
     if not _BUILTINS_LOADED:
         _BUILTINS_LOADED = True
-        from .models_builtin import builtin_models
-
         for item in builtin_models():
             _REGISTRY.setdefault(item.name, item)
 
@@ -107,3 +106,6 @@ def format_models() -> str:
 
 __all__ = ["ExpressionModel", "Lookup1DModel", "Lookup2DModel", "TranslationModel", "find", "format_models", "get",
            "model", "register", "registered", "unregister"]
+
+
+set_model_finder(find)

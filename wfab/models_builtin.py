@@ -15,15 +15,23 @@ from . import attributes
 from .calibration import foaming, modulus_toughness, shore_j750
 from .calibration.table_files import polynomial_fit_to_json
 from .fields import Field, clamp, fractions, max_, pow_, vec3, vec4, where
+from .model_keys import (
+    DENSITY,
+    FLOW,
+    FRACTIONS,
+    LAB,
+    LINEAR_RGB,
+    MODULUS,
+    RGB,
+    RGBA,
+    SHORE,
+    TEMPERATURE,
+    TOUGHNESS,
+    srgb_encode,
+)
+from .models_ct import ct_models
 from .models_kinds import ExpressionModel, Lookup1DModel, Lookup2DModel
 from .translation import TranslationModel
-
-FRACTIONS = "volume_fractions:fractions"
-SHORE = "shore_hardness:scalar"
-TEMPERATURE, FLOW, DENSITY = "temperature:scalar", "flow_rate:scalar", "density:scalar"
-MODULUS, TOUGHNESS, HU = "modulus:scalar", "toughness:scalar", "radiodensity:scalar"
-RGB, RGBA = "color_rgb:vec3", "color_rgba:rgba"
-LINEAR_RGB, LAB = "color_linear_rgb:vec3", "color_lab:vec3"
 
 attributes.declare_attribute("color_linear_rgb", "vec3", "linear-light sRGB primaries 0..1", (0.0, 1.0),
                              "colour in linear light")
@@ -125,11 +133,6 @@ def srgb_decode(value: Field) -> Field:
     return where(value <= 0.04045, value / 12.92, pow_((max_(value, 0.0) + 0.055) / 1.055, 2.4))
 
 
-def srgb_encode(value: Field) -> Field:
-    """sRGB transfer function, linear -> encoded."""
-    return where(value <= 0.0031308, value * 12.92, 1.055 * pow_(max_(value, 0.0), 1.0 / 2.4) - 0.055)
-
-
 def _matrix(rows, value: Field) -> list[Field]:
     return [row[0] * value[0] + row[1] * value[1] + row[2] * value[2] for row in rows]
 
@@ -205,6 +208,4 @@ __all__ = ["builtin_models", "colour_models", "foaming_models", "j750_modulus_to
 
 def builtin_models() -> list[TranslationModel]:
     """Every built-in model (registered by :mod:`wfab.models` on first use)."""
-    from .models_ct import ct_models
-
     return [j750_shore_model(), *foaming_models(), j750_modulus_toughness_model(), *colour_models(), *ct_models()]

@@ -15,7 +15,7 @@ import numpy as np
 from .calibration import radiodensity
 from .calibration.table_files import table1d_to_json
 from .fields import clamp, fractions, pow_, vec4
-from .models_builtin import FRACTIONS, HU, MODULUS, RGBA, TOUGHNESS, srgb_encode
+from .model_keys import FRACTIONS, HU, MODULUS, RGBA, TOUGHNESS, srgb_encode
 from .models_kinds import ExpressionModel, Lookup1DModel
 from .translation import TranslationModel
 

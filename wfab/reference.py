@@ -10,90 +10,15 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import DesignError
+from .extensions import expression_references, geometry_references
 from .fields import Field, fraction_materials
+from .geometry import root_node
 from .ir import Node
+from .primitives import is_primitive, primitive
+from .requests import attribute_requests
 from .resolvers import resolver_for
 
 Values = dict[str, tuple[np.ndarray, np.ndarray]]  # key -> (values (N, w), defined (N,))
-
-
-def _length(*parts):
-    return np.sqrt(sum(p * p for p in parts))
-
-
-def _box(p, hx, hy, hz):
-    q = np.abs(p) - np.array([hx, hy, hz])
-    outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
-    return outside + np.minimum(q.max(axis=1), 0.0)
-
-
-def _cylinder(p, r, h):
-    dx = _length(p[:, 0], p[:, 1]) - r
-    dz = np.abs(p[:, 2]) - h / 2
-    return _length(np.maximum(dx, 0), np.maximum(dz, 0)) + np.minimum(np.maximum(dx, dz), 0.0)
-
-
-def _cone(p, r1, r2, h):
-    hh = h / 2
-    qx, qy = _length(p[:, 0], p[:, 1]), p[:, 2]
-    k2x, k2y = r2 - r1, 2 * hh
-    rr = np.where(qy < 0, r1, r2)
-    cax, cay = qx - np.minimum(qx, rr), np.abs(qy) - hh
-    t = np.clip(((r2 - qx) * k2x + (hh - qy) * k2y) / (k2x * k2x + k2y * k2y), 0, 1)
-    cbx, cby = qx - r2 + k2x * t, qy - hh + k2y * t
-    s = np.where((cbx < 0) & (cay < 0), -1.0, 1.0)
-    return s * np.sqrt(np.minimum(cax * cax + cay * cay, cbx * cbx + cby * cby))
-
-
-def _capsule(p, ax, ay, az, bx, by, bz, r):
-    a, b = np.array([ax, ay, az]), np.array([bx, by, bz])
-    pa, ba = p - a, b - a
-    denom = ba @ ba
-    t = np.clip(pa @ ba / denom, 0, 1) if denom > 0 else np.zeros(len(p))
-    return np.linalg.norm(pa - t[:, None] * ba, axis=1) - r
-
-
-def _ellipsoid(p, rx, ry, rz):
-    radii = np.array([rx, ry, rz])
-    k0 = np.linalg.norm(p / radii, axis=1)
-    k1 = np.linalg.norm(p / radii**2, axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(k1 == 0, -radii.min(), k0 * (k0 - 1) / k1)
-
-
-def _tpms(p, cell, thickness, kind):
-    k = 2 * np.pi / cell
-    x, y, z = (p[:, i] * k for i in range(3))
-    sx, sy, sz, cx, cy, cz = np.sin(x), np.sin(y), np.sin(z), np.cos(x), np.cos(y), np.cos(z)
-    if kind == "gyroid":
-        f = sx * cy + sy * cz + sz * cx
-        g = (cx * cy - sz * sx, cy * cz - sx * sy, cz * cx - sy * sz)
-    elif kind == "schwarz_p":
-        f = cx + cy + cz
-        g = (sx, sy, sz)
-    else:
-        f = sx * sy * sz + sx * cy * cz + cx * sy * cz + cx * cy * sz
-        g = (cx * sy * sz + cx * cy * cz - sx * sy * cz - sx * cy * sz,
-             sx * cy * sz - sx * sy * cz + cx * cy * cz - cx * sy * sz,
-             sx * sy * cz - sx * cy * sz - cx * sy * sz + cx * cy * cz)
-    grad = k * _length(*g)
-    return np.abs(f) / np.maximum(grad, 1e-3 * k) - thickness / 2
-
-
-PRIMITIVES = {
-    "sphere": lambda p, r: np.linalg.norm(p, axis=1) - r,
-    "box": lambda p, x, y, z: _box(p, x / 2, y / 2, z / 2),
-    "rounded_box": lambda p, x, y, z, r: _box(p, x / 2 - r, y / 2 - r, z / 2 - r) - r,
-    "cylinder": _cylinder,
-    "cone": _cone,
-    "capsule": _capsule,
-    "torus": lambda p, big, small: _length(_length(p[:, 0], p[:, 1]) - big, p[:, 2]) - small,
-    "ellipsoid": _ellipsoid,
-    "plane": lambda p, nx, ny, nz, off: p @ np.array([nx, ny, nz]) - off,
-    "gyroid": lambda p, c, t: _tpms(p, c, t, "gyroid"),
-    "schwarz_p": lambda p, c, t: _tpms(p, c, t, "schwarz_p"),
-    "diamond": lambda p, c, t: _tpms(p, c, t, "diamond"),
-}
 
 
 def smooth_min(a, b, k):
@@ -118,16 +43,14 @@ class Reference:
     """Evaluates a design on numpy arrays of points for a list of requests (AttrRequest-like)."""
 
     def __init__(self, requests):
-        from .extensions import expression_references, geometry_references
-
         self.requests = {r.key: r for r in requests}
         self.geometry_refs = geometry_references()
         self.expression_refs = expression_references()
 
     def geometry(self, node: Node, p: np.ndarray, margin, keys) -> tuple[np.ndarray, Values]:
         op = node.op
-        if op in PRIMITIVES:
-            return PRIMITIVES[op](p, *node.params), {}
+        if is_primitive(op):
+            return primitive(op).reference(p, *node.params), {}
         if op in self.geometry_refs:
             return self.geometry_refs[op](self, node, p, margin, keys)
         if op == "translate":
@@ -280,9 +203,6 @@ class Reference:
 
 def evaluate(design, points, attributes=None):
     """Reference evaluation: (sdf (N,), {name: values}, {name: defined}) in float64."""
-    from .geometry import root_node
-    from .sampling import attribute_requests
-
     requests = attribute_requests(design, attributes)
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     sdf, values = Reference(requests).geometry(root_node(design), p, 0.0, [r.key for r in requests])
@@ -300,7 +220,7 @@ def nodes_containing(root: Node, point) -> list[Node]:
     ref = Reference([])
 
     def visit(node: Node, p: np.ndarray) -> None:
-        if node.op in PRIMITIVES or not node.children:
+        if is_primitive(node.op) or not node.children:
             if ref.geometry(node, p, 0.0, [])[0][0] <= 0:
                 found.append(node)
             return

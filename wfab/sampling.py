@@ -6,8 +6,6 @@ Grid conventions are those of :mod:`wfab.kernels.grid`.
 
 from __future__ import annotations
 
-import numpy as np
-
 from wfab.kernels.grid import WARP_DIM_LIMIT, Grid, LayerGrid
 from wfab.kernels.sampling import (
     GridSlab,
@@ -22,40 +20,8 @@ from wfab.kernels.sampling import (
     slab_layers_for,
 )
 
-from .errors import UndefinedAttributeError
-from .geometry import root_node
+from .defined import check_defined, require_defined
 
 __all__ = ["WARP_DIM_LIMIT", "Grid", "GridSlab", "LayerGrid", "LayerSample", "PolylineSample", "SampleResult",
-           "attribute_requests", "require_defined", "sample", "sample_grid", "sample_layers", "sample_polyline",
-           "slab_layers_for"]
-
-
-def require_defined(design, name: str, defined: np.ndarray, points: np.ndarray, consumer: str = "") -> None:
-    """Raise :class:`UndefinedAttributeError` if ``defined`` is False anywhere (inside the body).
-
-    Args:
-        design: The design (for naming the node that lacks the attribute).
-        name: Attribute name.
-        defined: Bool mask of where it is defined, for the points where it is required.
-        points: The matching (N, 3) points in mm (or a callable mapping flat indices to points).
-        consumer: Who requires it (compiler or model name) for the message.
-    """
-    missing = np.flatnonzero(~np.asarray(defined).ravel())
-    if missing.size == 0:
-        return
-    point = np.asarray(points(missing[0]) if callable(points) else np.asarray(points).reshape(-1, 3)[missing[0]])
-    from .reference import nodes_containing
-    from .translation import raise_if_out_of_range
-
-    raise_if_out_of_range(design, name, point)
-
-    holders = nodes_containing(root_node(design), point)
-    where = f"at ({point[0]:.3f}, {point[1]:.3f}, {point[2]:.3f}) mm"
-    if holders:
-        where += f" inside {holders[0].label()}"
-    who = f" {consumer}" if consumer else " a consumer"
-    raise UndefinedAttributeError(
-        f"attribute {name!r} is undefined at {missing.size} required sample(s);{who} needs it there",
-        where=where,
-        hint=f"attach a default field for {name!r}, add a parent-level override over that region, "
-             f"or register/apply a translation that derives {name!r} (see `wfab explain DESIGN --target ...`)")
+           "attribute_requests", "check_defined", "require_defined", "sample", "sample_grid", "sample_layers",
+           "sample_polyline", "slab_layers_for"]

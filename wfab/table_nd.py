@@ -22,7 +22,7 @@ from .extensions import register_expression_op
 from .fields import Field, as_field
 from .ir import Node
 from .models_kinds import columns_to_output
-from .table_ops import TABLE_FUNCS, _axis_index, _device_array
+from .table_ops import TABLE_FUNCS, axis_index, device_array
 from .translation import TranslationModel
 
 
@@ -53,7 +53,7 @@ class TableND:
     def evaluate(self, *inputs) -> tuple[np.ndarray, np.ndarray]:
         """Float64 reference: (outputs (..., k), defined (...)) at the given input values."""
         counts = [axis.count for axis in self.axes]
-        u = np.broadcast_arrays(*[_axis_index(v, int(a.spacing == "log10"), float(a.coordinate(a.start)),
+        u = np.broadcast_arrays(*[axis_index(v, int(a.spacing == "log10"), float(a.coordinate(a.start)),
                                               float(a.coordinate(a.stop)), a.count)
                                   for v, a in zip(inputs, self.axes, strict=True)])
         cells = [np.clip(np.floor(np.nan_to_num(x, nan=0.0, posinf=n, neginf=0.0)), 0, n - 2).astype(np.int64)
@@ -109,9 +109,9 @@ def _lower(lowering, node: Node, p: str, d: str, args: tuple):
     ends = lowering.load_params(node)
     lowering.add_import(TABLE_FUNCS)
     data = lowering.add_input(f"{table_id}:values", "wp.array2d(dtype=wp.float32)",
-                              lambda device: _device_array(values, device))
+                              lambda device: device_array(values, device))
     valid = lowering.add_input(f"{table_id}:mask", "wp.array(dtype=wp.uint8)",
-                               lambda device: _device_array(mask, device))
+                               lambda device: device_array(mask, device))
     u, cell, frac, checks = [], [], [], [v for _, v in parts if v]
     for axis, ((value,), _) in enumerate(parts):
         low, high, count = ends[2 * axis], ends[2 * axis + 1], counts[axis]
@@ -135,7 +135,7 @@ def _reference(reference, node: Node, p, d, args):
     values, mask = _stored(table_id, node.label())
     parts = [reference.expression(child, p, d, args) for child in node.children]
     ends = node.params
-    u = np.broadcast_arrays(*[_axis_index(value, logs[a], ends[2 * a], ends[2 * a + 1], counts[a])
+    u = np.broadcast_arrays(*[axis_index(value, logs[a], ends[2 * a], ends[2 * a + 1], counts[a])
                               for a, ((value,), _) in enumerate(parts)])
     cells = [np.clip(np.floor(np.nan_to_num(x, nan=0.0, posinf=n, neginf=0.0)), 0, n - 2).astype(np.int64)
              for x, n in zip(u, counts, strict=True)]

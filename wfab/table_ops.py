@@ -99,9 +99,9 @@ def _lower_lookup2d(lowering, node: Node, p: str, d: str, args: tuple):
     x_low, x_high, y_low, y_high = lowering.load_params(node)
     lowering.add_import(TABLE_FUNCS)
     values = lowering.add_input(f"{table_id}:values", "wp.array3d(dtype=wp.float32)",
-                                lambda device: _device_array(stored.values, device))
+                                lambda device: device_array(stored.values, device))
     cells = lowering.add_input(f"{table_id}:cells", "wp.array2d(dtype=wp.uint8)",
-                               lambda device: _device_array(stored.cells, device))
+                               lambda device: device_array(stored.cells, device))
     u = lowering.emit(f"table_axis_index({x_value}, {x_log}, {x_low}, {x_high}, {nx})")
     v = lowering.emit(f"table_axis_index({y_value}, {y_log}, {y_low}, {y_high}, {ny})")
     i, j = lowering.emit(f"table2d_cell({u}, {nx})", "i"), lowering.emit(f"table2d_cell({v}, {ny})", "i")
@@ -111,7 +111,7 @@ def _lower_lookup2d(lowering, node: Node, p: str, d: str, args: tuple):
     return comps, valid
 
 
-def _device_array(array: np.ndarray, device: str):
+def device_array(array: np.ndarray, device: str):
     import warp as wp
 
     dtype = wp.uint8 if array.dtype == np.uint8 else wp.float32
@@ -137,8 +137,8 @@ def _reference_lookup2d(reference, node: Node, p, d, args):
     (x_value,), x_valid = reference.expression(node.children[0], p, d, args)
     (y_value,), y_valid = reference.expression(node.children[1], p, d, args)
     x_low, x_high, y_low, y_high = node.params
-    u = _axis_index(x_value, x_log, x_low, x_high, nx)
-    v = _axis_index(y_value, y_log, y_low, y_high, ny)
+    u = axis_index(x_value, x_log, x_low, x_high, nx)
+    v = axis_index(y_value, y_log, y_low, y_high, ny)
     u, v = np.broadcast_arrays(u, v)
     i = np.clip(np.floor(np.nan_to_num(u, nan=0.0, posinf=nx, neginf=0.0)), 0, nx - 2).astype(np.int64)
     j = np.clip(np.floor(np.nan_to_num(v, nan=0.0, posinf=ny, neginf=0.0)), 0, ny - 2).astype(np.int64)
@@ -154,7 +154,7 @@ def _reference_lookup2d(reference, node: Node, p, d, args):
     return comps, x_valid & y_valid & defined
 
 
-def _axis_index(value, log_axis: int, low: float, high: float, count: int) -> np.ndarray:
+def axis_index(value, log_axis: int, low: float, high: float, count: int) -> np.ndarray:
     value = np.asarray(value, dtype=np.float64)
     if log_axis:
         with np.errstate(divide="ignore", invalid="ignore"):

@@ -33,8 +33,11 @@ from .calibration.model_info import RANGE_POLICIES, apply_range_policy, paramete
 from .errors import DesignError, OutOfRangeError
 from .extensions import register_expression_op, register_geometry_op
 from .fields import Field
-from .geometry import Shape
+from .geometry import Shape, root_node
 from .ir import Node
+from .kernels.codegen import Lowering
+from .reference import Reference
+from .requests import AttrRequest, attribute_requests
 
 Key = str  # "name:type"
 
@@ -166,8 +169,6 @@ def translate(design: Shape, model: TranslationModel, policy: str | None = None)
 
 def evaluate_model_ir(model: TranslationModel, inputs: Mapping[Key, np.ndarray], policy: str):
     """Evaluate ``model``'s IR on input arrays with the numpy reference (policy applied as in kernels)."""
-    from .reference import Reference
-
     arrays = [np.asarray(inputs[key], dtype=np.float64) for key in model.inputs]
     count = len(arrays[0])
     materials = {key: tuple(sorted(model.materials.get(key, ()))) for key in model.outputs}
@@ -187,8 +188,6 @@ def evaluate_model_ir(model: TranslationModel, inputs: Mapping[Key, np.ndarray],
 
 
 def _request(key: Key, materials: Sequence[str]):
-    from .kernels.codegen import AttrRequest
-
     name, type_ = split_key(key)
     width = len(materials) if type_ == "fractions" else TYPES[type_]
     return AttrRequest(name, type_, width, tuple(materials))
@@ -328,8 +327,6 @@ def _reference_translate(reference, node: Node, p, margin, keys):
 
 
 def _subtree_provides(node: Node, key: Key) -> bool:
-    from .kernels.codegen import Lowering
-
     return Lowering([]).provides(node, key)
 
 
@@ -352,11 +349,17 @@ def _strict_check(reference, node: Node, inputs: list, inside: np.ndarray) -> No
                                model=node.static[0], points=points[defined])
 
 
-def _registered_model(model_id: str) -> TranslationModel | None:
-    from . import models
+_MODEL_FINDER: list = []  # the model library's lookup (wfab.models sets it; it imports this module)
 
+
+def set_model_finder(find) -> None:
+    """Let strict-range diagnosis look registered models up by name (called by :mod:`wfab.models`)."""
+    _MODEL_FINDER[:] = [find]
+
+
+def _registered_model(model_id: str) -> TranslationModel | None:
     name = model_id.split("@")[0]
-    model = models.find(name)
+    model = _MODEL_FINDER[0](name) if _MODEL_FINDER else None
     return model if model is not None and model.cache_id == model_id else None
 
 
@@ -368,10 +371,6 @@ register_geometry_op("translate_attrs", _lower_translate, _reference_translate)
 def raise_if_out_of_range(design, name: str, point) -> None:
     """Re-evaluate ``point`` (mm) with the numpy reference; raise OutOfRangeError if a translation with
     policy ``error`` rejects an input there (naming the value, the range, the model and the point)."""
-    from .geometry import root_node
-    from .reference import Reference
-    from .sampling import attribute_requests
-
     root = root_node(design)
     if not any(node.op == "translate_attrs" for node in root.walk()):
         return
@@ -382,22 +381,5 @@ def raise_if_out_of_range(design, name: str, point) -> None:
     reference.geometry(root, points, 0.0, [r.key for r in requests])
 
 
-def check_defined(design, name: str, defined: np.ndarray, points, consumer: str = "") -> None:
-    """:func:`wfab.require_defined`, first explaining undefined samples caused by out-of-range inputs.
-
-    Raises:
-        OutOfRangeError: A translation with policy ``error`` rejected the input at the first undefined
-            sample (value, range, model, point in mm).
-        UndefinedAttributeError: Otherwise, where the attribute is undefined.
-    """
-    from .sampling import require_defined
-
-    missing = np.flatnonzero(~np.asarray(defined).ravel())
-    if missing.size:
-        point = points(missing[0]) if callable(points) else np.asarray(points).reshape(-1, 3)[missing[0]]
-        raise_if_out_of_range(design, name, point)
-    require_defined(design, name, defined, points, consumer)
-
-
-__all__ = ["OutOfRangeError", "TranslationModel", "attr_ref", "check_defined", "raise_if_out_of_range",
+__all__ = ["OutOfRangeError", "TranslationModel", "attr_ref", "raise_if_out_of_range",
            "translate"]

@@ -12,7 +12,7 @@ import os
 import time
 from pathlib import Path
 
-from wfab.compilers.base import Compiler, Manifest, Progress, no_progress, register_compiler
+from wfab.compilers.contract import Compiler, Manifest, Progress, no_progress, register_compiler
 from wfab.compilers.inkjet.gcvf import write_gcvf
 from wfab.compilers.inkjet.options import InkjetOptions
 from wfab.compilers.inkjet.planning import InkjetPlan, make_plan, uses_color

@@ -14,7 +14,7 @@ import os
 import time
 from pathlib import Path
 
-from wfab.compilers.base import Compiler, Manifest, Progress, no_progress, register_compiler
+from wfab.compilers.contract import Compiler, Manifest, Progress, no_progress, register_compiler
 from wfab.compilers.inkjet.planning import InkjetPlan, make_plan, uses_color
 from wfab.compilers.inkjet.slab_kernel import TILE, InkjetKernel
 from wfab.compilers.raster.options import DEPTHS, FORMATS, RasterOptions

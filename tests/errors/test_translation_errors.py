@@ -7,8 +7,9 @@ import pytest
 
 import wfab as wf
 from wfab import models, resolver
+from wfab.defined import check_defined
 from wfab.errors import DesignError, OutOfRangeError, ResolutionError, UndefinedAttributeError
-from wfab.translation import check_defined, translate
+from wfab.translation import translate
 
 
 def _bar(low=65, high=85):
