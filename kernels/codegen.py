@@ -13,6 +13,7 @@ so blended material keeps the attributes of the parts it joins.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from types import ModuleType
 
 from wfab.errors import DesignError
 from wfab.ir import Node
@@ -128,8 +129,9 @@ class Lowering:
         self.slab_providers.append(provider)
         return name
 
-    def add_import(self, module: str) -> None:
-        """Make the ``@wp.func``s of ``module`` (a dotted path) callable from emitted statements."""
+    def add_import(self, module: ModuleType) -> None:
+        """Make the ``@wp.func``s of ``module`` callable from emitted statements."""
+        module = module.__name__
         if module not in self.imports:
             self.imports.append(module)
 
@@ -163,7 +165,7 @@ class Lowering:
         if is_primitive(op):
             shape = primitive(op)
             if shape.warp_module is not None:
-                self.add_import(shape.warp_module.__name__)
+                self.add_import(shape.warp_module)
             return self.emit(shape.warp.format(*self.load_params(node), p=p), "d"), {}
         if op in self.geometry_lowerers:
             return self.geometry_lowerers[op](self, node, p, margin, keys)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import textwrap
 from dataclasses import dataclass
+from types import ModuleType
 
 from .codegen import Program
 
@@ -66,6 +67,7 @@ def extra_signature(program: Program) -> str:
 
 def module_header(program: Program, extra_imports: tuple[str, ...] = ()) -> str:
     """The module header: Warp, the SDF library and the imports the program's ops (and a target) need."""
+    """The module header: Warp, the SDF library and the imports the program's ops (and a target) need."""
     imports = list(dict.fromkeys([*program.imports, *extra_imports]))
     return HEADER + "".join(f"from {module} import *  # noqa: F401,F403\n" for module in imports)
 
@@ -102,7 +104,7 @@ class TargetKernel:
     tail: str = ""
     accumulators: str = ""
     depth: int = 0
-    imports: tuple[str, ...] = ()
+    imports: tuple[ModuleType, ...] = ()
 
 
 def render_target_kernel(program: Program, target: TargetKernel) -> str:
@@ -112,4 +114,4 @@ def render_target_kernel(program: Program, target: TargetKernel) -> str:
     inner = textwrap.indent("\n".join([*program.lines, *target.epilogue]), " " * (4 + target.depth))
     kernel = (f"@wp.kernel\ndef {target.name}(\n    {target.signature.format(extra=extra_signature(program))},\n):\n"
               + textwrap.indent(head, "    ") + "\n" + inner + "\n" + textwrap.indent(target.tail, "    "))
-    return module_header(program, target.imports) + "\n\n" + kernel
+    return module_header(program, tuple(module.__name__ for module in target.imports)) + "\n\n" + kernel

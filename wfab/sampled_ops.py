@@ -31,10 +31,11 @@ import numpy as np
 from .errors import DesignError
 from .extensions import register_expression_op, register_geometry_op
 from .ir import Node
+from .kernels import sampled_funcs
 
 POLICIES = {"undefined": 0, "clamp": 1, "constant": 2}
 SIGN_METHODS = {"winding": 0, "normal": 1, "parity": 2}
-FUNCS = "wfab.kernels.sampled_funcs"
+FUNCS = sampled_funcs  # the @wp.funcs sampled ops call
 DENSE_LIMIT_BYTES = 2**31 - 1  # Warp arrays use 32-bit byte strides/offsets
 _DATA: dict[str, object] = {}
 _DEVICE: dict[tuple[str, str, str], object] = {}

@@ -23,8 +23,9 @@ from .errors import DesignError
 from .extensions import register_expression_op
 from .fields import Field, as_field
 from .ir import Node
+from .kernels import table_funcs
 
-TABLE_FUNCS = "wfab.kernels.table_funcs"
+TABLE_FUNCS = table_funcs  # the @wp.funcs table ops call
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,9 @@ from __future__ import annotations
 import re
 from dataclasses import replace
 
+from wfab.compilers.inkjet import color
 from wfab.compilers.shared.voxel_run import UNDEFINED_LABEL
+from wfab.kernels.allocate import blue_noise, hashing
 from wfab.kernels.codegen import Program
 from wfab.kernels.render import VOXEL_CENTRE, TargetKernel, render_target_kernel
 
@@ -47,7 +49,7 @@ for j in range(ty * tile, wp.min(ty * tile + tile, ny)):
     for i in range(tx * tile, wp.min(tx * tile + tile, nx)):
         px = <px>
         p = wp.vec3(px, py, pz)"""
-IMPORTS = ("wfab.kernels.allocate.hashing", "wfab.kernels.allocate.blue_noise", "wfab.compilers.inkjet.color")
+IMPORTS = (hashing, blue_noise, color)  # the @wp.funcs the epilogue calls
 
 ALLOCATE = """\
 if sdf <= 0.0 and not ok:
