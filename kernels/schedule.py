@@ -15,6 +15,8 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import TypeVar
 
+from wfab.errors import PlanError
+
 T = TypeVar("T")
 Progress = Callable[[str, float], None]
 
@@ -25,10 +27,11 @@ def _silent(stage: str, fraction: float) -> None:
 
 @dataclass(frozen=True)
 class SlabPlan:
-    """Layers ``[0, layers)`` cut into slabs of ``slab_layers`` (the last may be shorter)."""
+    """Layers ``[first, layers)`` cut into slabs of ``slab_layers`` (the last may be shorter)."""
 
     layers: int
     slab_layers: int
+    first: int = 0
 
     @classmethod
     def from_budget(cls, layers: int, bytes_per_layer: int, budget_bytes: int, multiple: int = 1,
@@ -40,7 +43,15 @@ class SlabPlan:
 
     @property
     def starts(self) -> list[int]:
-        return list(range(0, self.layers, self.slab_layers))
+        return list(range(self.first, self.layers, self.slab_layers))
+
+    def window(self, k0: int, k1: int, multiple: int = 1) -> SlabPlan:
+        """Slabs of the same size over layers ``[k0, k1)`` only (the first starts at ``k0``, a multiple of
+        ``multiple``)."""
+        if not self.first <= k0 <= k1 <= self.layers or k0 % multiple:
+            raise PlanError(f"layers [{k0}, {k1}) are not a z-range of {self} starting on a multiple of {multiple}",
+                            "SlabPlan.window", f"split jobs at multiples of {multiple} layers within the grid")
+        return SlabPlan(k1, self.slab_layers, k0)
 
     def extent(self, z0: int) -> int:
         """How many layers the slab starting at ``z0`` holds."""
@@ -48,6 +59,15 @@ class SlabPlan:
 
     def __len__(self) -> int:
         return len(self.starts)
+
+
+def split_layers(layers: int, parts: int, multiple: int) -> list[tuple[int, int]]:
+    """Layers ``[0, layers)`` as at most ``parts`` z-ranges ``[k0, k1)`` in order, each starting on a
+    multiple of ``multiple`` layers (so windows of that many layers never straddle two ranges)."""
+    blocks = -(-layers // multiple)
+    parts = max(1, min(parts, blocks))
+    edges = [min(layers, (blocks * index // parts) * multiple) for index in range(parts + 1)]
+    return [(k0, k1) for k0, k1 in zip(edges, edges[1:], strict=False) if k1 > k0]
 
 
 def run_slabs(plan: SlabPlan, run: Callable[[int, int], T], device: str = "cpu", workers: int | None = None,

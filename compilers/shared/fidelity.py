@@ -142,6 +142,10 @@ class FidelityAccumulator:
         self.open_inside = np.zeros(blocks, np.int64)
         self.open_realised = np.zeros(blocks + (k,), np.int64)
         self.open_requested = np.zeros(blocks + (k,))
+        self.layer_plane_error, self.layer_plane_windows = np.zeros((nz, k)), np.zeros(nz, np.int64)
+        self.block_cube_error = np.zeros((-(-nz // window), k))
+        self.block_cube_windows = np.zeros(-(-nz // window), np.int64)
+        self.layer_outside = np.zeros(nz, np.int64)
 
     def add(self, labels: np.ndarray, requested: np.ndarray, inside: np.ndarray) -> None:
         """Add the next slab: labels (nz, NY, NX) uint8, requested (nz, NY, NX, k), inside bool."""
@@ -174,26 +178,85 @@ class FidelityAccumulator:
     def _add_layer(self, z: int, inside_blocks: np.ndarray, outside_blocks: np.ndarray,
                    realised: np.ndarray, wanted: np.ndarray) -> None:
         """Fold one layer's tile sums: its 8x8x1 errors and its share of the open 8x8x8 block."""
-        self.outside_material += int(outside_blocks.sum())
+        self.layer_outside[z] = outside_blocks.sum()
+        self.outside_material += int(self.layer_outside[z])
         self.layer_inside[z] = inside_blocks.sum()
         self.layer_realised[z], self.layer_requested[z] = realised.sum(axis=(0, 1)), wanted.sum(axis=(0, 1))
         error, windows = _window_error(inside_blocks, realised, wanted)
+        self.layer_plane_error[z], self.layer_plane_windows[z] = error, windows
         self.plane_error += error
         self.plane_windows += windows
         self.open_inside += inside_blocks
         self.open_realised += realised
         self.open_requested += wanted
         if (z + 1) % self.window == 0 or z + 1 == self.shape[0]:
-            self._close_block()
+            self._close_block(z // self.window)
 
-    def _close_block(self) -> None:
+    def _close_block(self, block: int) -> None:
         """Fold the finished w-layer block into the 8x8x8 error and start a new one."""
         error, windows = _window_error(self.open_inside, self.open_realised, self.open_requested)
+        self.block_cube_error[block], self.block_cube_windows[block] = error, windows
         self.cube_error += error
         self.cube_windows += windows
         self.open_inside[:] = 0
         self.open_realised[:] = 0
         self.open_requested[:] = 0
+
+    def start_at(self, z0: int) -> None:
+        """Take layers from ``z0`` on (a z-range of a job split over processes); ``z0`` starts a window."""
+        if z0 % self.window or self.cursor.next_layer or not 0 <= z0 <= self.shape[0]:
+            raise PlanError(f"a fidelity z-range must start on a multiple of {self.window} layers before any "
+                            f"layer was added, got z0={z0}", "FidelityAccumulator.start_at",
+                            f"split jobs at multiples of {self.window} layers")
+        self.cursor.next_layer = z0
+
+    def partial(self, k0: int, k1: int) -> dict[str, np.ndarray]:
+        """The per-layer and per-window sums of layers ``[k0, k1)`` (``k0``, ``k1`` on window edges or the top),
+        for :meth:`merged`."""
+        b0, b1 = k0 // self.window, -(-k1 // self.window)
+        return {"k0": np.int64(k0), "k1": np.int64(k1), "layer_inside": self.layer_inside[k0:k1],
+                "layer_realised": self.layer_realised[k0:k1], "layer_requested": self.layer_requested[k0:k1],
+                "layer_outside": self.layer_outside[k0:k1], "layer_plane_error": self.layer_plane_error[k0:k1],
+                "layer_plane_windows": self.layer_plane_windows[k0:k1],
+                "block_cube_error": self.block_cube_error[b0:b1], "block_cube_windows": self.block_cube_windows[b0:b1]}
+
+    @classmethod
+    def merged(cls, material_names: Sequence[str], grid_shape: tuple[int, int, int], partials: Sequence[dict],
+               window: int = 8) -> FidelityAccumulator:
+        """The accumulator of a whole grid from the :meth:`partial` sums of consecutive z-ranges covering it.
+
+        The running sums are replayed layer by layer and window by window in z order, so the report equals
+        (bit for bit) the one a single accumulator fed every layer would give.
+        """
+        merged = cls(material_names, grid_shape, window)
+        edge = 0
+        for part in sorted(partials, key=lambda p: int(p["k0"])):
+            k0, k1 = int(part["k0"]), int(part["k1"])
+            if k0 != edge:
+                raise PlanError(f"fidelity partial sums start at layer {k0}, expected {edge}",
+                                "FidelityAccumulator.merged", "merge the partial sums of every z-range")
+            merged._replay(part, k0, k1)
+            edge = k1
+        if edge != grid_shape[0]:
+            raise PlanError(f"fidelity partial sums end at layer {edge} of {grid_shape[0]}",
+                            "FidelityAccumulator.merged", "merge the partial sums of every z-range")
+        merged.cursor.next_layer = edge
+        return merged
+
+    def _replay(self, part: dict, k0: int, k1: int) -> None:
+        for name in ("layer_inside", "layer_realised", "layer_requested", "layer_outside", "layer_plane_error",
+                     "layer_plane_windows"):
+            getattr(self, name)[k0:k1] = part[name]
+        b0 = k0 // self.window
+        self.block_cube_error[b0:b0 + len(part["block_cube_windows"])] = part["block_cube_error"]
+        self.block_cube_windows[b0:b0 + len(part["block_cube_windows"])] = part["block_cube_windows"]
+        for z in range(k0, k1):
+            self.outside_material += int(self.layer_outside[z])
+            self.plane_error += self.layer_plane_error[z]
+            self.plane_windows += int(self.layer_plane_windows[z])
+        for block in range(b0, b0 + len(part["block_cube_windows"])):
+            self.cube_error += self.block_cube_error[block]
+            self.cube_windows += int(self.block_cube_windows[block])
 
     def report(self) -> dict:
         """JSON-serialisable summary of everything added so far (a partial last block included)."""
@@ -275,6 +338,20 @@ class ColorFidelity:
             self.simulated = opacity * self.colour[labels[layer]] + (1.0 - opacity) * self.simulated
             self.requested[inside[layer]] = requested_rgba[layer][..., :3][inside[layer]]
             self.footprint |= inside[layer]
+
+    def export_state(self) -> dict[str, np.ndarray]:
+        """The composited top views so far and the next layer: what a later z-range continues from."""
+        return {"next_layer": np.int64(self.cursor.next_layer), "simulated": self.simulated.copy(),
+                "requested": self.requested.copy(), "footprint": self.footprint.copy()}
+
+    def import_state(self, state: dict[str, np.ndarray]) -> None:
+        """Continue from :meth:`export_state` of the layers below (the next slab added starts there)."""
+        if state["simulated"].shape != self.simulated.shape:
+            raise PlanError(f"colour fidelity state {state['simulated'].shape} does not match the grid's "
+                            f"{self.simulated.shape}", "ColorFidelity.import_state", "pass the state of this job")
+        self.simulated, self.requested = state["simulated"].copy(), state["requested"].copy()
+        self.footprint = state["footprint"].copy()
+        self.cursor.next_layer = int(state["next_layer"])
 
     def simulated_srgb(self) -> np.ndarray:
         """The simulated top view so far, sRGB (NY, NX, 3)."""

@@ -14,8 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wfab.compilers.base import Progress
+from wfab.compilers.contract import Progress
 from wfab.compilers.shared.fidelity import ColorFidelity, FidelityAccumulator, format_report
+from wfab.errors import PlanError
 from wfab.kernels.allocate import make_allocator
 from wfab.kernels.schedule import SlabPlan, run_slabs
 from wfab.sampling import require_defined
@@ -72,9 +73,12 @@ class VoxelRun:
         self.timings = {"kernel_thread_s": 0.0, "allocate_s": 0.0, "fidelity_s": 0.0}
         self.inside_voxels = 0
 
-    def slabs(self, workers: int) -> Iterator[FinishedSlab]:
-        """Finished slabs in layer order."""
+    def slabs(self, workers: int, z_range: tuple[int, int] | None = None) -> Iterator[FinishedSlab]:
+        """Finished slabs in layer order: every layer, or layers ``[k0, k1)`` of ``z_range`` (``k0`` a multiple
+        of the fidelity window; see :meth:`start_range`)."""
         slabs = slab_plan(self.plan, self.tile, getattr(self.kernel, "store_fractions", False))
+        if z_range is not None:
+            slabs = slabs.window(*z_range, multiple=self.tile)
         run = lambda z0, nz: self.kernel.run(z0, nz, self.plan.device)  # noqa: E731
         for output in run_slabs(slabs, run, self.plan.device, workers, self.progress, "sample+allocate"):
             labels = self._finish(output)
@@ -108,6 +112,53 @@ class VoxelRun:
             require_defined(self.plan.design, self.plan.attribute, ~bad,
                             self.plan.grid.slab_point(output.z0, output.labels.shape),
                             consumer=f"the {self.plan.target} compiler")
+
+    def start_range(self, k0: int, carry: dict | None = None) -> None:
+        """Begin at layer ``k0`` (a multiple of the fidelity window) of a job split along z, continuing from
+        ``carry`` (:meth:`carry` of the run that did the layers below) where the allocation or colour
+        fidelity carries state from layer to layer."""
+        if self.fidelity is not None:
+            self.fidelity.start_at(k0)
+        if k0 and self.chained and carry is None:
+            raise PlanError(f"layers from {k0} need the carried state of the layers below", "VoxelRun.start_range",
+                            "run the z-ranges in order, passing each one's carry() to the next")
+        if self.allocator is not None and carry is not None:
+            self.allocator.import_carry(carry["allocator"])
+        if self.color_fidelity is not None:
+            if carry is not None:
+                self.color_fidelity.import_state(carry["color"])
+            else:
+                self.color_fidelity.cursor.next_layer = k0
+
+    @property
+    def chained(self) -> bool:
+        """Whether layer k's results depend on layer k - 1's (error diffusion, colour top view)."""
+        return self.allocator is not None or self.color_fidelity is not None
+
+    def carry(self) -> dict | None:
+        """The state the next z-range continues from (None when layers are independent)."""
+        if not self.chained:
+            return None
+        return {"allocator": self.allocator.export_carry() if self.allocator is not None else None,
+                "color": self.color_fidelity.export_state() if self.color_fidelity is not None else None}
+
+    def partial(self, k0: int, k1: int) -> dict:
+        """This run's sums over layers ``[k0, k1)``: fidelity (per layer and window), inside voxels, timings."""
+        return {"fidelity": self.fidelity.partial(k0, k1) if self.fidelity is not None else None,
+                "inside_voxels": self.inside_voxels, "timings": dict(self.timings)}
+
+    def absorb(self, partials: list[dict], carry: dict | None) -> None:
+        """Take the sums of z-ranges covering the grid (their :meth:`partial`, in any order) and the top
+        range's :meth:`carry`: the reports then equal a single run's over every layer, bit for bit."""
+        ordered = sorted(partials, key=lambda part: int(part["fidelity"]["k0"]) if part["fidelity"] else 0)
+        if self.fidelity is not None:
+            self.fidelity = FidelityAccumulator.merged(self.fidelity.names, self.fidelity.shape,
+                                                       [part["fidelity"] for part in ordered], self.fidelity.window)
+        if self.color_fidelity is not None and carry is not None:
+            self.color_fidelity.import_state(carry["color"])
+        self.inside_voxels = sum(int(part["inside_voxels"]) for part in ordered)
+        for name in self.timings:
+            self.timings[name] = float(sum(float(part["timings"][name]) for part in ordered))
 
     def reports(self) -> tuple[dict | None, dict | None, str]:
         """(fidelity, colour fidelity, one-paragraph summary)."""

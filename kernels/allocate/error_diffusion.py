@@ -283,6 +283,19 @@ class ErrorDiffusionAllocator(Allocator):
         self._depth.zero_()
         self.next_z0 = 0
 
+    def export_carry(self) -> dict[str, np.ndarray]:
+        """The state carried into the next layer (residuals and depths of the last two layers, next z0)."""
+        return {"residual": self._residual.numpy(), "depth": self._depth.numpy(), "next_z0": np.int64(self.next_z0)}
+
+    def import_carry(self, carry: dict[str, np.ndarray]) -> None:
+        """Continue from :meth:`export_carry` of an allocator that labelled the layers below (another process)."""
+        if tuple(carry["residual"].shape) != tuple(self._residual.shape):
+            raise PlanError(f"error-diffusion carry {carry['residual'].shape} does not match "
+                            f"{tuple(self._residual.shape)}", self.where, "pass the carry of the same grid")
+        self._residual.assign(np.ascontiguousarray(carry["residual"], np.int32))
+        self._depth.assign(np.ascontiguousarray(carry["depth"], np.uint8))
+        self.next_z0 = int(carry["next_z0"])
+
     def _label(self, slab: Slab, labels: wp.array) -> None:
         if slab.z0 == 0:
             self.reset()

@@ -1,0 +1,135 @@
+"""The worker half of a cluster compile: one z-range ``[k0, k1)`` of an inkjet plan into the staging folder.
+
+A task rebuilds the design from its JSON document (content-keyed), installs the sampled data it names,
+plans and loads the design's kernel once per worker process (Warp caches the binary by key), runs the
+shared voxel run over its layers and writes their slices, named by global layer, into the shared staging
+folder. It returns (and writes, for ``--resume``) a record: label counts, which layers hold material, slice
+sizes, the fidelity partial sums and, where layers depend on the ones below (error diffusion, colour top
+view), the state the next z-range continues from. Re-running a task rewrites the same bytes, so a task
+retried after its worker died leaves the same output.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+import shutil
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from wfab.compilers.cluster.connect import THREADS_ENV
+from wfab.compilers.cluster.data import DataPayload, install
+from wfab.compilers.cluster.records import records_folder, save_record
+from wfab.compilers.inkjet.options import InkjetOptions
+from wfab.compilers.shared.voxel_run import VoxelRun
+from wfab.errors import OutputError
+
+DIGITS = 5  # zero-padded slice number width (the slice stack writer's default)
+PROGRESS_TOPIC = "wfab-progress"
+_PREPARED: OrderedDict[tuple[str, str], tuple] = OrderedDict()
+_KEEP_PREPARED = 4
+
+
+@dataclass(frozen=True)
+class JobSpec:
+    """What every task of one cluster compile shares (small: the design as JSON, no sampled data).
+
+    Attributes:
+        key: The job's content key (design key, target, options); names the staging folder.
+        design: The resolved design's JSON document (:func:`wfab.design_io.to_json`).
+        options: Inkjet options, the compressor resolved so client and workers deflate alike.
+        staging: The staging folder (storage every worker sees at this path).
+        layers: Layers of the whole grid.
+    """
+
+    key: str
+    design: dict
+    options: InkjetOptions
+    staging: str
+    layers: int
+
+
+def slice_name(prefix: str, layer: int) -> str:
+    """The file name of layer ``layer``'s slice before any renumbering."""
+    return f"{prefix}{layer:0{DIGITS}d}.png"
+
+
+def prepared(job: JobSpec):
+    """The job's plan and loaded kernel in this process (kept for the next tasks of the job)."""
+    from wfab.compilers.inkjet.planning import make_plan
+    from wfab.compilers.inkjet.slab_kernel import InkjetKernel
+    from wfab.design_io import from_json
+
+    cache_key = (job.design["key"], repr(job.options))
+    if cache_key not in _PREPARED:
+        plan = make_plan(from_json(job.design, "cluster job"), job.options)
+        _PREPARED[cache_key] = (plan, InkjetKernel(plan))
+        while len(_PREPARED) > _KEEP_PREPARED:
+            _PREPARED.popitem(last=False)
+    _PREPARED.move_to_end(cache_key)
+    return _PREPARED[cache_key]
+
+
+def _progress_sender(job: JobSpec, k0: int, k1: int):
+    """``progress(stage, fraction)`` that tells the client through the scheduler's event log."""
+    try:
+        from distributed import get_worker
+
+        worker = get_worker()
+    except (ImportError, ValueError):
+        return lambda stage, fraction: None
+
+    def send(stage: str, fraction: float) -> None:
+        worker.log_event(PROGRESS_TOPIC, {"job": job.key, "k0": k0, "k1": k1, "fraction": float(fraction)})
+    return send
+
+
+def run_range(job: JobSpec, k0: int, k1: int, data: list[DataPayload], below: dict | None = None) -> dict:
+    """Compile layers ``[k0, k1)`` into the staging folder; ``below`` is the record of the z-range under this
+    one where layers carry state upward (else ``None``). Returns the task's record."""
+    started = time.perf_counter()
+    staging = Path(job.staging)
+    if not staging.is_dir():
+        raise OutputError("the staging folder is not visible on this worker", str(staging),
+                          "write the output to storage every worker mounts at the same path")
+    install(data)
+    plan, kernel = prepared(job)
+    from wfab.compilers.inkjet.slab_kernel import TILE
+
+    voxels = VoxelRun(plan, kernel, _progress_sender(job, k0, k1), TILE)
+    voxels.start_range(k0, None if below is None else below["carry"])
+    counts, nonempty, sizes, seconds = _write_slices(job, plan, voxels, k0, k1)
+    record = {"k0": k0, "k1": k1, "counts": counts, "nonempty": nonempty, "slice_bytes": sizes,
+              "encode_thread_s": seconds[0], "write_thread_s": seconds[1], "partial": voxels.partial(k0, k1),
+              "carry": voxels.carry(), "wall_s": time.perf_counter() - started}
+    save_record(staging, record)
+    return record
+
+
+def _write_slices(job: JobSpec, plan, voxels: VoxelRun, k0: int, k1: int):
+    """Encode the z-range's slices in a private folder, then move them to their global names."""
+    from wfab.compilers.shared.materials import palette_rgba
+    from wfab.compilers.shared.png_stack import SliceStackWriter
+
+    options = job.options
+    workers = options.workers or int(os.environ.get(THREADS_ENV, "0") or 0) or os.cpu_count() or 1
+    work = records_folder(Path(job.staging)) / f"work-{k0:07d}-{secrets.token_hex(4)}"
+    work.mkdir()  # never parents: a staging folder the client removed stays removed
+    nonempty: list[np.ndarray] = []
+    try:
+        with SliceStackWriter(work, options.prefix, palette_rgba(plan.materials), workers=workers, min_slices=0,
+                              keep_empty=True, compressor=options.compressor) as writer:
+            for slab in voxels.slabs(workers, (k0, k1)):
+                writer.write_slab(slab.labels, slab.rows)
+                nonempty.append(slab.labels.reshape(slab.labels.shape[0], -1).any(axis=1))
+            files = writer.close()
+        sizes = [path.stat().st_size for path in files]
+        for offset, path in enumerate(files):
+            os.replace(path, Path(job.staging) / slice_name(options.prefix, k0 + offset))
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return writer.voxel_counts, np.concatenate(nonempty), sizes, (writer.encode_seconds, writer.write_seconds)
