@@ -1,0 +1,318 @@
+"""The mex compiler: toolpaths straight from the SDF, gradient-informed process control, Marlin G-code.
+
+Per layer (streamed, bounded memory): the layer grid is sampled at mid-height with its neighbours kept
+for top/bottom solid decisions; perimeters and infill come from the SDF (:mod:`.toolpaths`); paths are
+ordered (:mod:`.ordering`), sampled for temperature / flow / fractions along their length
+(:mod:`.process`), timed at their feed rates, the nozzle model schedules ``M104`` ahead (:mod:`.thermal`),
+and the layer is written (:mod:`.gcode`). ``-o part.gcode`` writes that one file atomically; any other
+``-o`` is a folder holding ``print.gcode``, ``report.json`` and ``manifest.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+import wfab as wf
+from wfab.compilers.contract import Compiler, Manifest, Progress, no_progress, register_compiler
+from wfab.compilers.staging import staged_output
+
+from .gcode import GcodeWriter
+from .layers import LayerFrame, planar_sdf
+from .ordering import order_layer
+from .output import staged_file
+from .paths import SPEED_KEY, ToolPath
+from .planning import MexOptions, MexPlan, make_plan, required_attributes
+from .process import PathMoves, bead_area, layer_moves
+from .report import ProcessReport, summary
+from .thermal import NozzleModel
+from .toolpaths import LayerPaths, PathSettings, assign_tools, layer_windows, mean_along, plan_layer
+
+STAGES = ("layer grids", "contours and infill", "ordering", "sampling", "process", "writing")
+
+
+@register_compiler
+class MexCompiler(Compiler):
+    """Material extrusion (Marlin / Prusa G-code), with temperature, flow and mixing along the paths."""
+
+    name = "mex"
+    requires = frozenset({"temperature", "flow_rate"})
+    Options = MexOptions
+    description = "material-extrusion G-code with temperature, flow and mixing following the design's fields"
+
+    def required_attributes(self, design, options: MexOptions) -> set[str]:
+        return required_attributes(design, options)
+
+    def plan(self, design, options: MexOptions, out: Path | None = None) -> MexPlan:
+        return make_plan(design, options, out)
+
+    def run(self, plan: MexPlan, out: Path, progress: Progress | None = None) -> Manifest:
+        out = Path(out)
+        progress = progress or no_progress
+        if out.suffix.lower() == ".gcode":
+            with staged_file(out) as partial:
+                report = MexRun(plan, progress).write(partial)
+            return _manifest(plan, out, [out], report)
+        with staged_output(out) as folder:
+            report = MexRun(plan, progress).write(folder / "print.gcode")
+            (folder / "report.json").write_text(json.dumps(report, indent=2))
+            manifest = _manifest(plan, out, [out / n for n in ("print.gcode", "report.json", "manifest.json")],
+                                 report)
+            manifest.write(folder / "manifest.json")
+        return manifest
+
+
+def _manifest(plan: MexPlan, out: Path, files: list[Path], report: dict) -> Manifest:
+    data = {"printer": plan.profile.name, "offset_mm": list(plan.offset), "line_width_mm": plan.width,
+            "layer_heights_mm": sorted(set(np.round(plan.stack.height, 4).tolist())),
+            "defaults_used": plan.defaults_used, "report": report, "summary": summary(report, "mex")}
+    return Manifest("mex", str(out), [str(f) for f in files], data)
+
+
+class MexRun:
+    """One execution of a mex plan."""
+
+    def __init__(self, plan: MexPlan, progress: Progress):
+        self.plan, self.progress = plan, progress
+        p, o = plan.profile, plan.options
+        self.settings = PathSettings(plan.width, o.perimeters, o.infill, o.infill_density, o.tolerance,
+                                     o.skirt_loops, o.skirt_distance, o.brim_lines, o.temperature_tol,
+                                     p.max_overhang_deg)
+        g = plan.grid
+        self.frame = LayerFrame(g.origin_xy, g.pitch_xy, (g.shape_xy[1], g.shape_xy[0]))
+        t = p.temperatures
+        self.nozzle = NozzleModel(p.thermal["tau_heat_s"], p.thermal["tau_cool_s"], t["min"], t["max"],
+                                  o.temperature_step)
+        self.report = ProcessReport()
+        self.times = defaultdict(float)
+        self.position = np.zeros(2)
+        self.tool = 0
+        self.mix = None
+
+    def write(self, path: Path) -> dict:
+        """Write the whole print to ``path``; returns the report (with per-stage times)."""
+        started = time.perf_counter()
+        with open(path, "w", newline="\n") as stream:
+            self.writer = GcodeWriter(stream, self.plan.profile, self.plan.offset)
+            self._header()
+            for window in self._windows():
+                self._layer(window)
+                self.progress("layers", (window.index + 1) / len(self.plan.stack))
+            self.writer.end()
+            report = self.report.to_dict(self.plan.profile.filament_area_mm2)
+            self.writer.comment("wfab process report\n" + json.dumps(report, indent=1))
+        report["stage_seconds"] = {k: round(self.times[k], 3) for k in STAGES}
+        report["wall_seconds"] = round(time.perf_counter() - started, 3)
+        return report
+
+    def _windows(self):
+        plan = self.plan
+        samples = wf.sample_layers(plan.design, plan.grid, list(plan.layer_attributes), device=plan.options.device)
+        below, above = plan.options.bottom_layers, plan.options.top_layers
+        stream = layer_windows(self._with_planar(samples), below, above)
+        while True:
+            tick = time.perf_counter()
+            window = next(stream, None)
+            self.times["layer grids"] += time.perf_counter() - tick
+            if window is None:
+                return
+            yield window
+
+    def _with_planar(self, samples):
+        for sample in samples:
+            sample.planar = planar_sdf(sample.sdf, self.frame, self.settings.planar_depth)
+            yield sample
+
+    def _header(self) -> None:
+        plan, p = self.plan, self.plan.profile
+        first_t = self._first_temperature()
+        h = plan.stack.height
+        self.writer.comment(f"generated by wfab (mex target) for {p.name}\nmillimetres; design + offset "
+                            f"{tuple(round(v, 4) for v in plan.offset)} = bed coordinates\n"
+                            f"E = length x ((w - h) h + pi h^2 / 4) x flow / filament area (filament "
+                            f"{p.filament_mm} mm); line width {plan.width} mm; layers {len(h)}\n"
+                            f"process: {'profile defaults (no process intent)' if plan.defaults_used else 'design'}")
+        self.writer.start(p.temperatures["bed"], first_t)
+        self.nozzle.temperature = self.nozzle.target = first_t
+        if p.mixing:
+            self.mix = np.eye(len(p.filaments))[0]
+            self.writer.mix(self.mix, int(p.mixing.get("virtual_tool", 0)))
+
+    def _first_temperature(self) -> float:
+        """What the nozzle heats to before printing: the request at the first layer's first point."""
+        plan = self.plan
+        if not plan.fields.has_temperature:
+            return plan.profile.temperatures["first_layer_nozzle"]
+        lo = plan.grid.origin_xy
+        xs = np.linspace(lo[0], lo[0] + plan.grid.shape_xy[0] * plan.grid.pitch_xy[0], 64)
+        ys = np.linspace(lo[1], lo[1] + plan.grid.shape_xy[1] * plan.grid.pitch_xy[1], 64)
+        pts = np.array([(x, y, plan.stack.z_mid[0]) for x in xs for y in ys])
+        res = wf.sample(plan.design, pts, ["temperature"], device=plan.options.device)
+        inside = (res.sdf <= 0) & res.defined["temperature"]
+        values = res.values["temperature"][inside]
+        return float(np.round(values.mean(), 1)) if values.size else plan.profile.temperatures["nozzle"]
+
+    def _layer(self, window) -> None:
+        plan = self.plan
+        tick = time.perf_counter()
+        planned = plan_layer(window, self.frame, self.settings, float(plan.stack.height[window.index]))
+        self._note_layer(window, planned)
+        tick = self._stage("contours and infill", tick)
+        paths = self._ordered(window, planned.paths)
+        tick = self._stage("ordering", tick)
+        moves = layer_moves(plan.design, paths, float(window.sample.z), plan.fields, plan.options.device)
+        tick = self._stage("sampling", tick)
+        timeline = self._timeline(window.index, moves)
+        commands = self.nozzle.schedule(timeline["start"], timeline["duration"], timeline["requested"])
+        modelled = self.nozzle.simulate(timeline["start"], timeline["duration"], commands)
+        self._account(timeline, modelled, moves, commands)
+        tick = self._stage("process", tick)
+        self._write_layer(window.index, moves, timeline, commands)
+        self._stage("writing", tick)
+
+    def _stage(self, name: str, tick: float) -> float:
+        now = time.perf_counter()
+        self.times[name] += now - tick
+        return now
+
+    def _note_layer(self, window, planned: LayerPaths) -> None:
+        self.report.layers += 1
+        if planned.thin:
+            self.report.thin_layers.append(round(float(self.plan.stack.z_top[window.index]), 4))
+        if planned.overhang_mm2 > 0:
+            self.report.overhang_mm2 += planned.overhang_mm2
+            self.report.overhang_layers += 1
+
+    def _ordered(self, window, paths: list[ToolPath]) -> list[ToolPath]:
+        values = window.sample.values
+        p = self.plan.profile
+        if p.tools and "volume_fractions" in values:
+            order = [window.sample.materials["volume_fractions"].index(f) for f in p.filaments]
+            assign_tools(paths, values["volume_fractions"], self.frame, order)
+            paths = [ToolPath(q.kind, q.points, q.closed, q.order, q.tool) for q in paths]
+        temperature = values.get("temperature")
+        weight = self.plan.options.thermal_weight if temperature is not None else 0.0
+
+        def temperature_of(path: ToolPath) -> float:
+            return float(mean_along(np.nan_to_num(temperature), self.frame, path, 2.0))
+
+        ordered = order_layer(paths, self.position, self.plan.options.seam, temperature_of if weight else None, weight)
+        if p.tools:
+            ordered = sorted(ordered, key=lambda q: q.tool != self.tool)  # stable: current tool's paths first
+        if ordered:
+            self.position = ordered[-1].end
+        return ordered
+
+    def _feed(self, kind: str, layer: int) -> float:
+        speeds = self.plan.profile.speeds
+        feed = speeds[SPEED_KEY[kind]]
+        return min(feed, speeds["first_layer"]) if layer == 0 else feed
+
+    def _timeline(self, layer: int, moves: list[PathMoves]) -> dict[str, np.ndarray]:
+        """Per entry (a travel before each path, then its moves): duration (s), request (°C), length (mm)."""
+        p = self.plan.profile
+        feeds = np.array([self._feed(m.path.kind, layer) for m in moves])
+        travel = self._travel_lengths(moves)
+        r = p.retraction
+        overhead = 2 * r.get("length_mm", 0) / r["speed_mm_s"] + 2 * r.get("z_hop_mm", 0) / p.speeds["z"]
+        travel_t = travel / p.speeds["travel"] + np.where(travel > r.get("min_travel_mm", 0), overhead, 0.0)
+        extrude_t = np.array([m.length.sum() for m in moves]) / np.maximum(feeds, 1e-9)
+        factor = self._slowdown(float(extrude_t.sum()), float(travel_t.sum()))
+        feeds = np.where(factor < 1, np.maximum(feeds * factor, np.minimum(feeds, p.fan["min_speed_mm_s"])), feeds)
+        duration, requested, length = [], [], []
+        for m, t_travel, feed in zip(moves, travel_t, feeds, strict=True):
+            duration += [[t_travel], m.length / feed]
+            requested += [[np.nan], m.temperature]
+            length += [[0.0], m.length]
+        duration = np.concatenate(duration) if duration else np.zeros(0)
+        start = np.concatenate([[0.0], np.cumsum(duration)[:-1]]) if len(duration) else np.zeros(0)
+        return {"duration": duration, "start": start, "requested": np.concatenate(requested) if requested
+                else np.zeros(0), "length": np.concatenate(length) if length else np.zeros(0), "feeds": feeds,
+                "travel": travel, "slowed": np.array(factor < 1)}
+
+    def _travel_lengths(self, moves: list[PathMoves]) -> np.ndarray:
+        here, out = self.writer.xy, []
+        for m in moves:
+            out.append(float(np.linalg.norm(m.points[0] - here)))
+            here = m.points[-1]
+        return np.array(out)
+
+    def _slowdown(self, extrude_s: float, travel_s: float) -> float:
+        """Feed factor (<= 1) so the layer takes at least the profile's minimum layer time."""
+        minimum = self.plan.profile.fan.get("min_layer_time_s", 0.0)
+        if extrude_s <= 0 or extrude_s + travel_s >= minimum:
+            return 1.0
+        return max(extrude_s / max(minimum - travel_s, 1e-9), 1e-3)
+
+    def _account(self, timeline, modelled, moves: list[PathMoves], commands) -> None:
+        extruding = np.isfinite(timeline["requested"])
+        self.report.add_temperatures(timeline["requested"][extruding], modelled[extruding],
+                                     timeline["length"][extruding])
+        self.report.time_s += float(timeline["duration"].sum())
+        self.report.travel_mm += float(timeline["travel"].sum())
+        self.report.slowed_layers += int(timeline["slowed"])
+        self.report.temperature_commands += len(commands)
+        for m in moves:
+            self.report.length_by_type[m.path.kind] += float(m.length.sum())
+            self.report.flow_deviation = max(self.report.flow_deviation, m.flow_deviation)
+
+    def _write_layer(self, layer: int, moves: list[PathMoves], timeline, commands: dict[int, float]) -> None:
+        plan, w = self.plan, self.writer
+        height = float(plan.stack.height[layer])
+        area = bead_area(plan.width, height) / plan.profile.filament_area_mm2
+        w.layer(layer, float(plan.stack.z_top[layer] - plan.stack.z_base), height)
+        w.fan(self._fan(layer, bool(timeline["slowed"])))
+        entry, kind = 0, None
+        for m, feed in zip(moves, timeline["feeds"], strict=True):
+            if m.path.tool != self.tool:
+                self._tool_change(m.path.tool)
+            if entry in commands:
+                w.temperature(commands[entry])
+            w.travel(m.points[0])
+            if m.path.kind != kind:
+                w.feature(m.path.kind, plan.width)
+                kind = m.path.kind
+            before = {i: [f"M104 S{commands[entry + 1 + i]:.1f}"] for i in range(len(m.length))
+                      if entry + 1 + i in commands}
+            self._mixing(m, before)
+            e = m.length * area * m.flow
+            self.report.filament_mm += float(e.sum())
+            w.extrude(m.points, e, float(feed), before)
+            entry += 1 + len(m.length)
+
+    def _fan(self, layer: int, slowed: bool) -> float:
+        fan = self.plan.profile.fan
+        if layer == 0:
+            return fan.get("first_layer", 0.0)
+        return 1.0 if slowed else fan.get("speed", 1.0)
+
+    def _mixing(self, m: PathMoves, before: dict[int, list[str]]) -> None:
+        """Mixing hotend: new ``M163``/``M164`` weights before each move whose mix changed."""
+        p = self.plan.profile
+        if not p.mixing or m.fractions.shape[1] == 0:
+            return
+        tool = int(p.mixing.get("virtual_tool", 0))
+        for i, f in enumerate(m.fractions):
+            weights = np.round(np.clip(f, 0, None) / max(float(np.clip(f, 0, None).sum()), 1e-9), 3)
+            if self.mix is None or np.abs(weights - self.mix).max() > 5e-4:
+                before.setdefault(i, []).extend([*(f"M163 S{c} P{v:.3f}" for c, v in enumerate(weights)),
+                                                 f"M164 S{tool}"])
+                self.mix = weights
+
+    def _tool_change(self, tool: int) -> None:
+        """``T<n>``, then a purge line of the profile's length at its purge place (bed coordinates)."""
+        w, tools = self.writer, self.plan.profile.tools
+        w.retract()
+        w.write(f"T{tool}")
+        x, y = tools.get("purge_at", [5.0, 5.0])
+        purge = float(tools.get("purge_mm", 0.0))
+        start = np.array([x, y]) - np.asarray(self.plan.offset[:2])
+        w.travel(start)
+        if purge > 0:
+            w.feature("Wipe tower", self.plan.width)
+            w.extrude(np.array([start, start + [20.0, 0.0]]), np.array([purge]), 10.0)
+        self.tool = tool

@@ -1,0 +1,176 @@
+"""Layers straight from the SDF: heights, the fine 2-D layer grid and oriented iso-contours (millimetres).
+
+Each layer is sampled once on a :class:`~wfab.kernels.grid.LayerGrid` at its mid-height (in-plane pitch a
+fraction of the line width). Contours of the layer's SDF at any level come from marching squares
+(scikit-image ``measure.find_contours``), are simplified within a tolerance (shapely) and oriented so
+that the material is on the left: outer boundaries counter-clockwise, holes clockwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from wfab.errors import MissingDependencyError, PlanError
+
+
+def _skimage_measure():
+    try:
+        from skimage import measure
+    except ImportError as error:
+        raise MissingDependencyError("the mex target needs scikit-image for layer contours", "",
+                                     'pip install "wfab[mex]"') from error
+    return measure
+
+
+def _shapely():
+    try:
+        import shapely
+    except ImportError as error:
+        raise MissingDependencyError("the mex target needs shapely to simplify contours", "",
+                                     'pip install "wfab[mex]"') from error
+    return shapely
+
+
+@dataclass(frozen=True)
+class LayerStack:
+    """Layer tops ``z_top`` and thicknesses ``height`` (mm), bottom up; the build plate is at ``z_base``."""
+
+    z_base: float
+    z_top: np.ndarray
+    height: np.ndarray
+
+    @property
+    def z_mid(self) -> np.ndarray:
+        """Where each layer is sampled: half a layer below its top."""
+        return self.z_top - self.height / 2.0
+
+    def __len__(self) -> int:
+        return len(self.z_top)
+
+
+def layer_stack(z_min: float, z_max: float, layer_height: float, first_layer_height: float) -> LayerStack:
+    """Layers from ``z_min`` up: the first ``first_layer_height`` thick, the rest ``layer_height``.
+
+    The last layer is kept when its mid-height is still inside ``[z_min, z_max]``.
+    """
+    if z_max - z_min < first_layer_height / 2:
+        raise PlanError(f"the design is {z_max - z_min:.3f} mm tall, less than half a first layer "
+                        f"({first_layer_height} mm)", "layers", "use a thinner first layer or a taller body")
+    count = 1 + max(0, math.floor((z_max - z_min - first_layer_height) / layer_height + 0.5))
+    heights = np.full(count, float(layer_height))
+    heights[0] = first_layer_height
+    return LayerStack(float(z_min), z_min + np.cumsum(heights), heights)
+
+
+@dataclass(frozen=True)
+class LayerFrame:
+    """The 2-D grid of one layer: ``origin`` corner (mm), ``pitch`` (mm), array shape ``(ny, nx)``."""
+
+    origin: tuple[float, float]
+    pitch: tuple[float, float]
+    shape: tuple[int, int]
+
+    def to_mm(self, rows_cols: np.ndarray) -> np.ndarray:
+        """(row, col) array coordinates from marching squares to (x, y) mm."""
+        x = self.origin[0] + (rows_cols[:, 1] + 0.5) * self.pitch[0]
+        y = self.origin[1] + (rows_cols[:, 0] + 0.5) * self.pitch[1]
+        return np.stack([x, y], axis=1)
+
+    def to_index(self, xy: np.ndarray) -> np.ndarray:
+        """(x, y) mm to fractional (col, row) array coordinates."""
+        return np.stack([(xy[:, 0] - self.origin[0]) / self.pitch[0] - 0.5,
+                         (xy[:, 1] - self.origin[1]) / self.pitch[1] - 0.5], axis=1)
+
+
+def bilinear(field: np.ndarray, frame: LayerFrame, xy: np.ndarray) -> np.ndarray:
+    """A layer field (indexed [row, col]) interpolated at (x, y) mm points, clamped at the grid edge."""
+    idx = frame.to_index(np.asarray(xy, float))
+    ny, nx = field.shape[:2]
+    c = np.clip(idx[:, 0], 0, nx - 1.000001)
+    r = np.clip(idx[:, 1], 0, ny - 1.000001)
+    c0, r0 = np.floor(c).astype(np.int64), np.floor(r).astype(np.int64)
+    tc, tr = c - c0, r - r0
+    top = field[r0, c0] * (1 - tc) + field[r0, c0 + 1] * tc
+    bottom = field[r0 + 1, c0] * (1 - tc) + field[r0 + 1, c0 + 1] * tc
+    return top * (1 - tr) + bottom * tr
+
+
+def contours(sdf: np.ndarray, level: float, frame: LayerFrame, tolerance: float,
+             min_length: float = 0.0) -> list[np.ndarray]:
+    """Closed iso-contours ``sdf == level`` as (n, 2) mm loops (last point = first), material on the left.
+
+    Args:
+        sdf: The layer's signed distance (mm), indexed [row (y), col (x)], positive on the grid border.
+        level: The iso-level (mm); negative levels lie inside the body.
+        frame: Where the grid lies.
+        tolerance: Simplification tolerance (mm).
+        min_length: Loops shorter than this (mm) are dropped.
+    """
+    if not (sdf < level).any():
+        return []
+    raw = _skimage_measure().find_contours(sdf, level, positive_orientation="low")
+    loops = [frame.to_mm(c)[::-1] for c in raw if len(c) >= 4 and np.allclose(c[0], c[-1])]
+    if not loops:
+        return []
+    shapely = _shapely()
+    rings = [shapely.linearrings(loop) for loop in loops]
+    simplified = shapely.simplify(np.array(rings, dtype=object), tolerance, preserve_topology=True)
+    out = []
+    for ring in simplified:
+        coords = shapely.get_coordinates(ring)
+        if len(coords) >= 4 and _length(coords) >= min_length:
+            out.append(coords)
+    return out
+
+
+def _length(points: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+
+
+def signed_area(loop: np.ndarray) -> float:
+    """Shoelace area (mm²): positive for counter-clockwise loops."""
+    x, y = loop[:, 0], loop[:, 1]
+    return 0.5 * float(np.dot(x[:-1], y[1:]) - np.dot(x[1:], y[:-1]))
+
+
+def planar_sdf(sdf: np.ndarray, frame: LayerFrame, depth: float) -> np.ndarray:
+    """The layer section's own (in-plane) signed distance, exact to ``depth`` mm inside the boundary.
+
+    Within a few line widths of a horizontal face the body's 3-D distance is the distance to that face, not
+    to the section's outline, so perimeters need the 2-D distance. The sign is the 3-D sign; inside, every
+    sample within ``depth`` (plus a cell) of the outline takes its distance to the zero contour (marching
+    squares, densified to half a cell), found with a k-d tree; deeper samples keep a lower bound of their
+    depth from the Euclidean distance transform. Outside the 3-D distance is kept (walls are what it
+    measures there).
+    """
+    from scipy import ndimage
+    from scipy.spatial import cKDTree
+
+    inside = sdf < 0
+    if not inside.any():
+        return sdf
+    pitch = max(frame.pitch)
+    depth_edt = ndimage.distance_transform_edt(inside, sampling=(frame.pitch[1], frame.pitch[0]))
+    band = inside & (depth_edt <= depth + 2 * pitch)
+    boundary = [frame.to_mm(c) for c in _skimage_measure().find_contours(sdf, 0.0)]
+    if not boundary:
+        return sdf
+    points = np.vstack([_densify(c, pitch / 2) for c in boundary])
+    rows, cols = np.nonzero(band)
+    centres = frame.to_mm(np.column_stack([rows, cols]).astype(np.float64))
+    distance, _ = cKDTree(points).query(centres, workers=-1)
+    planar = np.where(inside, -np.maximum(depth_edt - 0.5 * pitch, depth + pitch), sdf).astype(np.float32)
+    planar[rows, cols] = -distance
+    return planar
+
+
+def _densify(points: np.ndarray, spacing: float) -> np.ndarray:
+    """Points along a polyline no more than ``spacing`` apart."""
+    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    counts = np.maximum(1, np.ceil(steps / spacing).astype(np.int64))
+    t = np.concatenate([np.arange(c) / c for c in counts]) if len(counts) else np.zeros(0)
+    seg = np.repeat(np.arange(len(counts)), counts)
+    return np.vstack([points[seg] + (points[seg + 1] - points[seg]) * t[:, None], points[-1:]])

@@ -1,0 +1,127 @@
+"""Path ordering within a layer: groups (tool, then feature order), nearest neighbour, then 2-opt (mm).
+
+The nearest-neighbour cost is travel distance plus ``thermal_weight`` mm per °C of change in the paths'
+mean requested temperature, so a layer sweeps through its temperature field instead of jumping about.
+Closed loops start at their seam: the vertex nearest to where the nozzle is (``nearest``) or the rearmost
+vertex (largest y, ``aligned``), so seams line up from layer to layer. Open paths may run either way.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from itertools import groupby
+
+import numpy as np
+
+from .paths import ToolPath
+
+TWO_OPT_LIMIT = 600
+TWO_OPT_PASSES = 2
+
+
+def order_layer(paths: list[ToolPath], position: np.ndarray, seam: str = "nearest",
+                temperature_of: Callable[[ToolPath], float] | None = None,
+                thermal_weight: float = 0.0) -> list[ToolPath]:
+    """All of a layer's paths in printing order, starting from ``position`` (x, y mm)."""
+    ordered: list[ToolPath] = []
+    here = np.asarray(position, float)
+    key = lambda p: (p.tool, p.order)  # noqa: E731
+    for _, group in groupby(sorted(paths, key=key), key=key):
+        group = list(group)
+        temps = np.array([temperature_of(p) for p in group]) if temperature_of and thermal_weight else None
+        chain = _nearest_neighbour(group, here, seam, temps, thermal_weight)
+        if temps is None and not any(p.closed for p in chain):
+            chain = two_opt(chain, here)
+        ordered += chain
+        here = ordered[-1].end if ordered else here
+    return ordered
+
+
+def _nearest_neighbour(group: list[ToolPath], here: np.ndarray, seam: str, temps: np.ndarray | None,
+                       weight: float) -> list[ToolPath]:
+    starts = np.array([p.start for p in group])
+    ends = np.array([p.end for p in group])
+    left = np.ones(len(group), bool)
+    current_t = None
+    chain = []
+    for _ in range(len(group)):
+        d_start = np.linalg.norm(starts - here, axis=1)
+        d_end = np.where([p.closed for p in group], np.inf, np.linalg.norm(ends - here, axis=1))
+        cost = np.minimum(d_start, d_end)
+        if temps is not None and current_t is not None:
+            cost = cost + weight * np.abs(temps - current_t)
+        cost[~left] = np.inf
+        i = int(np.argmin(cost))
+        left[i] = False
+        path = group[i]
+        if path.closed:
+            path = with_seam(path, here, seam)
+        elif d_end[i] < d_start[i]:
+            path = ToolPath(path.kind, path.points[::-1].copy(), False, path.order, path.tool)
+        chain.append(path)
+        here = path.end
+        current_t = temps[i] if temps is not None else None
+    return chain
+
+
+def with_seam(path: ToolPath, here: np.ndarray, seam: str) -> ToolPath:
+    """The loop rotated to start at its seam vertex."""
+    ring = path.points[:-1]
+    if seam == "aligned":
+        i = int(np.argmax(ring[:, 1] - 1e-3 * ring[:, 0]))
+    else:
+        i = int(np.argmin(np.linalg.norm(ring - here, axis=1)))
+    rotated = np.vstack([ring[i:], ring[:i], ring[i:i + 1]])
+    return ToolPath(path.kind, rotated, True, path.order, path.tool)
+
+
+def travel_length(chain: list[ToolPath], here: np.ndarray) -> float:
+    """Total travel (mm) from ``here`` through the chain."""
+    total, point = 0.0, np.asarray(here, float)
+    for path in chain:
+        total += float(np.linalg.norm(path.start - point))
+        point = path.end
+    return total
+
+
+def two_opt(chain: list[ToolPath], here: np.ndarray) -> list[ToolPath]:
+    """Improve an order of open paths by reversing runs (each reversed path runs backwards)."""
+    n = len(chain)
+    if n < 3 or n > TWO_OPT_LIMIT:
+        return chain
+    starts = np.array([p.start for p in chain])
+    ends = np.array([p.end for p in chain])
+    order = np.arange(n)
+    flipped = np.zeros(n, bool)
+    for _ in range(TWO_OPT_PASSES):
+        improved = False
+        for i in range(n - 1):
+            s, e = _ends(starts, ends, order, flipped)
+            before = here if i == 0 else e[i - 1]
+            j = np.arange(i + 1, n)
+            after_ok = j + 1 < n
+            nxt = np.where(after_ok[:, None], s[np.minimum(j + 1, n - 1)], e[j])
+            old = np.linalg.norm(s[i] - before) + np.where(after_ok, np.linalg.norm(nxt - e[j], axis=1), 0)
+            new = np.linalg.norm(e[j] - before, axis=1) + np.where(after_ok, np.linalg.norm(nxt - s[i], axis=1), 0)
+            gain = old - new
+            best = int(np.argmax(gain))
+            if gain[best] > 1e-6:
+                k = j[best]
+                order[i:k + 1] = order[i:k + 1][::-1].copy()
+                flipped[i:k + 1] = ~flipped[i:k + 1][::-1]
+                improved = True
+        if not improved:
+            break
+    return [_oriented(chain[o], f) for o, f in zip(order, flipped, strict=True)]
+
+
+def _ends(starts, ends, order, flipped):
+    s = np.where(flipped[:, None], ends[order], starts[order])
+    e = np.where(flipped[:, None], starts[order], ends[order])
+    return s, e
+
+
+def _oriented(path: ToolPath, flipped: bool) -> ToolPath:
+    if not flipped:
+        return path
+    return ToolPath(path.kind, path.points[::-1].copy(), False, path.order, path.tool)

@@ -1,0 +1,44 @@
+"""Atomic single-file output: write ``.<name>.partial-XXXX`` beside the target and rename it when complete."""
+
+from __future__ import annotations
+
+import os
+import secrets
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from wfab.errors import CompileCancelled, OutputError
+
+
+@contextmanager
+def staged_file(out: Path) -> Iterator[Path]:
+    """Yield a partial path beside ``out``; renamed to ``out`` on success, deleted on error or Ctrl-C.
+
+    Raises:
+        OutputError: ``out`` exists (wfab never overwrites a file it did not write in this call) or the rename
+            fails.
+        CompileCancelled: The block was interrupted with Ctrl-C.
+    """
+    out = Path(out).absolute()
+    if out.exists() or out.is_symlink():
+        raise OutputError("the output file exists; wfab will not overwrite it", str(out),
+                          "choose another output path, or remove the file yourself")
+    partial = out.with_name(f".{out.name}.partial-{secrets.token_hex(4)}")
+    try:
+        yield partial
+    except KeyboardInterrupt as interrupt:
+        partial.unlink(missing_ok=True)
+        if isinstance(interrupt, CompileCancelled):
+            raise
+        raise CompileCancelled("compile cancelled; no output was written", str(out),
+                               "run it again to produce the output") from interrupt
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
+    try:
+        os.replace(partial, out)
+    except OSError as error:
+        partial.unlink(missing_ok=True)
+        raise OutputError(f"cannot move the finished file into place: {error.strerror or error}", str(out),
+                          "check the folder's permissions") from error

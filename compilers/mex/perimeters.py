@@ -1,0 +1,58 @@
+"""Perimeters, skirt and brim as iso-contours of the layer SDF itself (millimetres): no polygon offsetting.
+
+Perimeter ``k`` (0 = outermost) is the contour ``sdf = -(k + 1/2) w`` for line width ``w``, so its bead
+lies between ``-k w`` and ``-(k + 1) w``: exact for any geometry the design expresses. Brim line ``k`` is
+``sdf = +(k + 1/2) w`` and skirt loop ``k`` is ``sdf = d + k w`` on the first layer. Overhangs are points
+inside this layer farther than ``h tan(limit)`` from the layer below.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .layers import LayerFrame, contours
+from .paths import EXTERNAL_PERIMETER, PERIMETER, SKIRT, ToolPath
+
+
+def perimeter_paths(sdf: np.ndarray, frame: LayerFrame, width: float, count: int,
+                    tolerance: float) -> list[ToolPath]:
+    """Closed perimeters, inner ones first (``order`` counts down to the external perimeter)."""
+    paths = []
+    for k in range(count):
+        kind = EXTERNAL_PERIMETER if k == 0 else PERIMETER
+        for loop in contours(sdf, -(k + 0.5) * width, frame, tolerance, min_length=2 * width):
+            paths.append(ToolPath(kind, loop, True, order=count - k))
+    return paths
+
+
+def skirt_paths(sdf: np.ndarray, frame: LayerFrame, width: float, skirt_loops: int, skirt_distance: float,
+                brim_lines: int, tolerance: float) -> list[ToolPath]:
+    """First-layer skirt loops (outermost first) and brim lines (outermost first: they end at the body)."""
+    levels = [skirt_distance + k * width for k in reversed(range(skirt_loops))]
+    levels += [(k + 0.5) * width for k in reversed(range(brim_lines))]
+    return [ToolPath(SKIRT, loop, True, order=0) for level in levels
+            for loop in contours(sdf, level, frame, tolerance, min_length=2 * width)]
+
+
+def margin_mm(width: float, skirt_loops: int, skirt_distance: float, brim_lines: int) -> float:
+    """How far (mm) the skirt or brim reaches outside the body's footprint."""
+    skirt = skirt_distance + skirt_loops * width if skirt_loops else 0.0
+    return max(skirt, brim_lines * width)
+
+
+def overhang_area(sdf: np.ndarray, below: np.ndarray | None, layer_height: float, limit_deg: float,
+                  frame: LayerFrame) -> float:
+    """Area (mm²) of this layer overhanging the one below by more than ``limit_deg`` from vertical."""
+    if below is None:
+        return 0.0
+    reach = layer_height * math.tan(math.radians(limit_deg))
+    cells = np.count_nonzero((sdf <= 0) & (below > reach))
+    return float(cells * frame.pitch[0] * frame.pitch[1])
+
+
+def is_thin(sdf: np.ndarray, width: float) -> bool:
+    """The layer has material but nowhere as thick as one line (no perimeter fits)."""
+    lowest = float(sdf.min())
+    return lowest <= 0.0 and lowest > -0.5 * width

@@ -1,0 +1,176 @@
+"""Options and plan of the mex target: everything validated before any layer is sampled (millimetres).
+
+Placement: the design's footprint is centred on ``position`` (bed coordinates; the bed centre by default)
+and its lowest point sits on the plate, so G-code coordinates are design coordinates plus
+:attr:`MexPlan.offset`. Process intent: a design that carries no attribute other than those this target
+reads directly (``volume_fractions``, ``infill_density``, colour) prints at the profile's nozzle
+temperature with flow 1; any other attribute must be translatable to ``temperature`` and ``flow_rate``
+by the resolver, which otherwise says why not.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from wfab.analysis import attribute_catalog
+from wfab.compilers.contract import Plan
+from wfab.errors import PlanError
+from wfab.geometry import root_node
+from wfab.kernels.grid import LayerGrid, design_bounds
+
+from .layers import LayerStack, layer_stack
+from .perimeters import margin_mm
+from .process import ProcessFields
+from .profiles import MexProfile, load_profile
+
+PROCESS_NEUTRAL = {"volume_fractions", "infill_density", "color_rgba", "color_rgb"}
+INFILLS = ("rectilinear", "gyroid")
+SEAMS = ("aligned", "nearest")
+
+
+def _opt(default, help_text: str, flag: str | None = None):
+    metadata = {"help": help_text, **({"flag": flag} if flag else {})}
+    return field(default=default, metadata=metadata)
+
+
+@dataclass(frozen=True, kw_only=True)
+class MexOptions:
+    """Material-extrusion compile options (lengths mm, densities %, temperatures °C)."""
+
+    printer: str = _opt("generic_marlin", "printer profile name or JSON file", "--printer")
+    layer_height: float | None = _opt(None, "layer height (mm; the profile's when unset)", "--layer-height")
+    first_layer_height: float | None = _opt(None, "first layer height (mm)", "--first-layer-height")
+    line_width: float | None = _opt(None, "line width (mm; the profile's when unset)", "--line-width")
+    perimeters: int = _opt(2, "perimeters per layer", "--perimeters")
+    infill: str = _opt("rectilinear", "infill pattern: rectilinear or gyroid", "--infill")
+    infill_density: float = _opt(20.0, "sparse infill density (%) where the design has no infill_density",
+                                 "--infill-density")
+    top_layers: int = _opt(4, "solid layers under a top surface", "--top-layers")
+    bottom_layers: int = _opt(3, "solid layers over a bottom surface", "--bottom-layers")
+    skirt_loops: int = _opt(1, "skirt loops on the first layer", "--skirt")
+    skirt_distance: float = _opt(3.0, "skirt distance from the body (mm)", "--skirt-distance")
+    brim_lines: int = _opt(0, "brim lines on the first layer", "--brim")
+    seam: str = _opt("aligned", "seam placement: aligned (rear) or nearest", "--seam")
+    position: tuple[float, float] | None = _opt(None, "bed x,y (mm) of the footprint centre", "--position")
+    pitch_fraction: float = _opt(0.5, "layer grid pitch as a fraction of the line width", "--pitch-fraction")
+    tolerance: float = _opt(0.02, "contour simplification tolerance (mm)", "--tolerance")
+    state_step: float = _opt(0.5, "attribute sampling step along paths (mm)", "--state-step")
+    temperature_tol: float = _opt(0.5, "temperature change that splits a move (degC)")
+    flow_tol: float = _opt(0.005, "flow change that splits a move")
+    fraction_tol: float = _opt(0.02, "mixing-fraction change that splits a move")
+    thermal_weight: float = _opt(2.0, "ordering cost of 1 degC of change, in mm of travel")
+    temperature_step: float = _opt(0.5, "smallest M104 change issued (degC)")
+    coarse: bool = _opt(False, "coarse planning grid and sampling (fast previews and tests)")
+    device: str | None = _opt(None, "Warp device (cpu, cuda)", "--device")
+
+
+@dataclass
+class MexPlan(Plan):
+    """A validated mex compile: profile, layers, grid, placement and what to sample."""
+
+    profile: MexProfile | None = None
+    stack: LayerStack | None = None
+    grid: LayerGrid | None = None
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    width: float = 0.45
+    fields: ProcessFields | None = None
+    layer_attributes: tuple[str, ...] = ()
+    defaults_used: bool = False
+
+
+def process_intent(design) -> set[str]:
+    """Attribute names of the design that only a translation to temperature and flow can serve."""
+    return {info.name for info in attribute_catalog(root_node(design)).values()} - PROCESS_NEUTRAL
+
+
+def required_attributes(design, options: MexOptions) -> set[str]:
+    """``temperature`` and ``flow_rate`` when the design has process intent; fractions for multi-filament."""
+    required = {"temperature", "flow_rate"} if process_intent(design) else set()
+    names = {info.name for info in attribute_catalog(root_node(design)).values()}
+    if load_profile(options.printer).filaments and "volume_fractions" in names:
+        required.add("volume_fractions")
+    return required
+
+
+def make_plan(design, options: MexOptions, out: Path | None = None) -> MexPlan:
+    """Check options, profile and placement; decide layers, the layer grid and the sampled attributes."""
+    _check_options(options)
+    profile = load_profile(options.printer)
+    width = options.line_width or profile.line_width_mm
+    lo, hi = design_bounds(design)
+    stack = layer_stack(lo[2], hi[2], options.layer_height or profile.layer_height_mm,
+                        options.first_layer_height or profile.first_layer_height_mm)
+    margin = margin_mm(width, options.skirt_loops, options.skirt_distance, options.brim_lines)
+    offset = _placement(design, profile, options, lo, hi, margin)
+    pitch = width * (1.0 if options.coarse else options.pitch_fraction)
+    grid = LayerGrid.covering(design, pitch, tuple(stack.z_mid.tolist()), padding=margin + 2 * width + 2 * pitch)
+    fields, layer_attrs = _fields(design, profile, options)
+    return MexPlan("mex", design, options, {"out": str(out) if out else None}, profile, stack, grid, offset,
+                   width, fields, layer_attrs, defaults_used="temperature" not in fields.attributes)
+
+
+def _check_options(options: MexOptions) -> None:
+    checks = {"infill": options.infill in INFILLS, "seam": options.seam in SEAMS,
+              "perimeters": options.perimeters >= 1, "infill_density": 0 <= options.infill_density <= 100,
+              "pitch_fraction": 0.05 <= options.pitch_fraction <= 1.0,
+              "top_layers/bottom_layers": min(options.top_layers, options.bottom_layers) >= 0}
+    positive = ("layer_height", "first_layer_height", "line_width")
+    checks.update({k: getattr(options, k) is None or getattr(options, k) > 0 for k in positive})
+    checks.update({k: getattr(options, k) > 0 for k in ("tolerance", "state_step", "temperature_tol", "flow_tol",
+                                                         "fraction_tol", "temperature_step")})
+    bad = [k for k, ok in checks.items() if not ok]
+    if bad:
+        shown = ", ".join(f"{k}={getattr(options, k.split('/')[0])!r}" for k in bad)
+        raise PlanError(f"bad mex option(s): {shown}",
+                        "mex options", f"infill: {', '.join(INFILLS)}; seam: {', '.join(SEAMS)}; perimeters >= 1; "
+                        "densities 0..100 %; lengths and tolerances positive")
+
+
+def _placement(design, profile: MexProfile, options: MexOptions, lo, hi, margin: float):
+    """The shift from design to bed coordinates; raises when the footprint (with skirt) leaves the bed."""
+    bed = np.asarray(profile.bed_mm, float)
+    centre = np.asarray(options.position if options.position is not None else bed[:2] / 2, float)
+    shift = centre - (lo[:2] + hi[:2]) / 2
+    low, high = lo[:2] + shift - margin, hi[:2] + shift + margin
+    over = {f"-{a}": -low[i] for i, a in enumerate("xy") if low[i] < -1e-6}
+    over.update({f"+{a}": high[i] - bed[i] for i, a in enumerate("xy") if high[i] > bed[i] + 1e-6})
+    if hi[2] - lo[2] > bed[2] + 1e-6:
+        over["+z"] = hi[2] - lo[2] - bed[2]
+    if over:
+        sides = ", ".join(f"{side} by {value:.2f} mm" for side, value in over.items())
+        raise PlanError(f"the design (with {margin:.1f} mm of skirt/brim) is off the {profile.name} bed "
+                        f"{bed.round(1).tolist()} mm: over {sides}", root_node(design).label(),
+                        "move it with --position x,y, scale it down, or drop the skirt (--skirt 0)")
+    return (float(shift[0]), float(shift[1]), float(-lo[2]))
+
+
+def _fields(design, profile: MexProfile, options: MexOptions) -> tuple[ProcessFields, tuple[str, ...]]:
+    catalog = attribute_catalog(root_node(design))
+    names = {info.name for info in catalog.values()}
+    attrs = [a for a in ("temperature", "flow_rate") if a in names]
+    filaments = profile.filaments if "volume_fractions" in names else ()
+    if filaments:
+        _check_filaments(catalog, profile)
+        attrs.append("volume_fractions")
+    step = 2.0 if options.coarse else options.state_step
+    fields = ProcessFields(tuple(attrs), profile.temperatures["nozzle"], filaments, step, options.temperature_tol,
+                           options.flow_tol, options.fraction_tol)
+    layer_attrs = [a for a in ("temperature", "infill_density") if a in names]
+    if profile.tools and filaments:
+        layer_attrs.append("volume_fractions")
+    if options.infill == "gyroid" and "infill_density" in names:
+        raise PlanError("gyroid infill takes one density; this design has an infill_density field",
+                        root_node(design).label(), "use --infill rectilinear for a density field")
+    return fields, tuple(layer_attrs)
+
+
+def _check_filaments(catalog, profile: MexProfile) -> None:
+    materials = set().union(*(i.materials for i in catalog.values() if i.name == "volume_fractions"))
+    unknown = sorted(materials - set(profile.filaments))
+    if unknown:
+        raise PlanError(f"volume_fractions names {unknown}, which the {profile.name} does not load",
+                        profile.source, f"its filaments: {', '.join(profile.filaments)}; name fractions after them "
+                        "or choose another --printer")

@@ -1,0 +1,157 @@
+"""Process state along the paths: attributes sampled with the polyline kernel, moves split where state changes.
+
+All of a layer's paths are sampled in one :func:`wfab.sample_polyline` call (every vertex plus every
+``step`` mm) for ``temperature`` (°C), ``flow_rate`` (multiplier) and, on mixing or multi-tool printers,
+``volume_fractions`` over the printer's filaments. A path becomes moves at its vertices and wherever the
+state leaves its tolerance bin (``temperature_tol`` °C, ``flow_tol``, ``fraction_tol``); each move takes
+the mean state of its samples. Extrusion per move is ``E = length × cross-section × flow / filament area``
+with the cross-section of a rounded bead, ``(w - h) h + π h² / 4`` (mm²).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+import wfab as wf
+from wfab.sampling import require_defined
+
+from .paths import ToolPath
+
+
+def bead_area(width: float, height: float) -> float:
+    """Cross-section (mm²) of an extruded bead: a rectangle with semicircular sides."""
+    return (width - height) * height + math.pi * height * height / 4.0
+
+
+@dataclass(frozen=True)
+class ProcessFields:
+    """Which attributes to sample and the defaults when the design carries no process intent."""
+
+    attributes: tuple[str, ...]
+    default_temperature: float
+    filaments: tuple[str, ...] = ()
+    step: float = 0.5
+    temperature_tol: float = 0.5
+    flow_tol: float = 0.005
+    fraction_tol: float = 0.02
+
+    @property
+    def has_temperature(self) -> bool:
+        return "temperature" in self.attributes
+
+
+@dataclass
+class PathMoves:
+    """One path as moves: ``points`` (m + 1, 2) mm, and per move ``length`` (mm), ``temperature`` (°C),
+    ``flow``, ``fractions`` (m, k) over the printer's filaments (k = 0 without them)."""
+
+    path: ToolPath
+    points: np.ndarray
+    length: np.ndarray
+    temperature: np.ndarray
+    flow: np.ndarray
+    fractions: np.ndarray
+    flow_deviation: float
+
+
+def layer_moves(design, paths: list[ToolPath], z: float, fields: ProcessFields, device=None) -> list[PathMoves]:
+    """Sample the layer's paths at height ``z`` (mm) and split them into moves (see the module docstring)."""
+    if not paths:
+        return []
+    vertices = np.vstack([np.column_stack([p.points, np.full(len(p.points), z)]) for p in paths])
+    sample = wf.sample_polyline(design, vertices, list(fields.attributes), step=fields.step, device=device)
+    bounds = np.cumsum([0] + [len(p.points) for p in paths])
+    first_sample = _first_samples(sample.segment, len(vertices))
+    own = _own_samples(sample.segment, bounds)
+    _check_defined(design, sample, own, fields)
+    state = _state(sample, fields)
+    breaks = _breaks(sample.segment, state, fields)
+    return [_path_moves(path, sample.points[:, :2], state, breaks, first_sample[a], first_sample[b - 1], fields)
+            for path, a, b in zip(paths, bounds[:-1], bounds[1:], strict=True)]
+
+
+def _first_samples(segment: np.ndarray, vertex_count: int) -> np.ndarray:
+    """Index of the sample at each input vertex (each segment's first sample; the last sample for the end)."""
+    firsts = np.searchsorted(segment, np.arange(vertex_count - 1), side="left")
+    return np.append(firsts, len(segment) - 1)
+
+
+def _own_samples(segment: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """Samples on extrusion segments (not the travel from one path's end to the next path's start)."""
+    travel = bounds[1:-1] - 1
+    return ~np.isin(segment, travel)
+
+
+def _state(sample, fields: ProcessFields) -> dict[str, np.ndarray]:
+    n = len(sample.s)
+    values = sample.values
+    state = {"temperature": values["temperature"] if fields.has_temperature
+             else np.full(n, fields.default_temperature),
+             "flow": values["flow_rate"] if "flow_rate" in values else np.ones(n)}
+    if fields.filaments:
+        order = sample.materials["volume_fractions"]
+        state["fractions"] = values["volume_fractions"][:, [order.index(f) for f in fields.filaments]]
+    else:
+        state["fractions"] = np.zeros((n, 0))
+    return {k: np.asarray(v, np.float64) for k, v in state.items()}
+
+
+def _check_defined(design, sample, own: np.ndarray, fields: ProcessFields) -> None:
+    """Inside the body every attribute must be defined; outside it (skirt, brim) the nearest value is used."""
+    inside = own & (sample.sdf <= 0)
+    for name in fields.attributes:
+        require_defined(design, name, sample.defined[name][inside], sample.points[inside], "the mex compiler")
+        sample.values[name] = _nearest_fill(sample.values[name], sample.defined[name])
+
+
+def _nearest_fill(values: np.ndarray, defined: np.ndarray) -> np.ndarray:
+    """Undefined samples take the value of the nearest defined sample along the path (sample order)."""
+    if defined.all() or not defined.any():
+        return values
+    known = np.flatnonzero(defined)
+    pick = np.clip(np.searchsorted(known, np.arange(len(values))), 0, len(known) - 1)
+    before = known[np.maximum(pick - 1, 0)]
+    after = known[pick]
+    nearest = np.where(np.abs(np.arange(len(values)) - before) < np.abs(after - np.arange(len(values))), before, after)
+    return values[nearest]
+
+
+def _breaks(segment: np.ndarray, state: dict[str, np.ndarray], fields: ProcessFields) -> np.ndarray:
+    """Samples where a new move starts: input vertices and tolerance-bin changes of any state."""
+    brk = np.ones(len(segment), bool)
+    brk[1:] = segment[1:] != segment[:-1]
+    bins = [np.floor(state["temperature"] / fields.temperature_tol), np.floor(state["flow"] / fields.flow_tol)]
+    bins += list(np.floor(state["fractions"].T / fields.fraction_tol))
+    for b in bins:
+        brk[1:] |= b[1:] != b[:-1]
+    return brk
+
+
+def _path_moves(path: ToolPath, xy: np.ndarray, state, breaks, first: int, last: int,
+                fields: ProcessFields) -> PathMoves:
+    index = first + np.flatnonzero(breaks[first:last + 1])
+    index = np.unique(np.concatenate([[first], index, [last]]))
+    points = xy[index].astype(np.float64)
+    length = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    means = {k: _run_means(v[first:last + 1], index - first) for k, v in state.items()}
+    flow_dev = _run_deviation(state["flow"][first:last + 1], index - first, means["flow"])
+    return PathMoves(path, points, length, means["temperature"], means["flow"], means["fractions"], flow_dev)
+
+
+def _run_means(values: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """Mean of ``values[index[i] .. index[i + 1]]`` (both ends included) for every move ``i``."""
+    flat = values.ndim == 1
+    columns = values[:, None] if flat else values
+    total = np.vstack([np.zeros((1, columns.shape[1])), np.cumsum(columns, axis=0)])
+    means = (total[index[1:] + 1] - total[index[:-1]]) / (index[1:] - index[:-1] + 1)[:, None]
+    return means[:, 0] if flat else means
+
+
+def _run_deviation(values: np.ndarray, index: np.ndarray, means: np.ndarray) -> float:
+    if len(index) < 2:
+        return 0.0
+    move = np.clip(np.searchsorted(index, np.arange(len(values)), side="right") - 1, 0, len(means) - 1)
+    return float(np.max(np.abs(values - np.reshape(means, -1)[move])))

@@ -1,0 +1,79 @@
+"""A first-order nozzle model: schedule ``M104`` ahead so the nozzle is at the requested temperature in time.
+
+After a new target ``u`` the nozzle follows ``T(t) = u + (T0 - u) exp(-t / tau)``, ``tau`` being the
+profile's ``tau_heat_s`` when heating and ``tau_cool_s`` when cooling (°C, seconds). The schedule looks one
+time constant ahead along the timeline of moves: before each move the target becomes the temperature
+requested ``tau`` seconds later (heating or cooling constant, whichever way that goes), clamped to the
+hotend's range, and a new ``M104`` is issued when it moved by ``step`` °C or has settled on the request.
+Time runs at the programmed feed rates (no acceleration), the same clock the report's estimate uses.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+SETTLED = 0.05  # °C: a target this close to the current request is issued even below ``step``
+
+
+@dataclass
+class NozzleModel:
+    """The nozzle's thermal state across layers. Temperatures °C, times s."""
+
+    tau_heat: float
+    tau_cool: float
+    t_min: float
+    t_max: float
+    step: float = 0.5
+    temperature: float = 0.0
+    target: float = 0.0
+
+    def tau(self, target: float, start: float) -> float:
+        return self.tau_heat if target > start else self.tau_cool
+
+    def schedule(self, start: np.ndarray, duration: np.ndarray, requested: np.ndarray) -> dict[int, float]:
+        """Targets to issue before timeline entries: ``{entry index: °C}``.
+
+        Args:
+            start: Start time (s) of each entry (moves and travels) within the layer.
+            duration: Duration (s) of each entry.
+            requested: Requested temperature of each entry (NaN for travels).
+        """
+        mid = start + duration / 2
+        known = np.isfinite(requested)
+        if not known.any():
+            return {}
+        now = np.interp(start, mid[known], requested[known])
+        heat = np.interp(start + self.tau_heat, mid[known], requested[known])
+        cool = np.interp(start + self.tau_cool, mid[known], requested[known])
+        goal = np.where(heat > now + SETTLED, heat, np.where(cool < now - SETTLED, cool, now))
+        goal = np.round(np.clip(goal, self.t_min, self.t_max), 1)
+        return self._issue(goal, now)
+
+    def _issue(self, goal: np.ndarray, now: np.ndarray) -> dict[int, float]:
+        commands, last = {}, self.target
+        for i, (value, request) in enumerate(zip(goal.tolist(), now.tolist(), strict=True)):
+            change = abs(value - last)
+            if change >= self.step or (change >= 0.1 - 1e-9 and abs(value - request) < SETTLED):
+                commands[i] = value
+                last = value
+        return commands
+
+    def simulate(self, start: np.ndarray, duration: np.ndarray, commands: dict[int, float]) -> np.ndarray:
+        """Modelled temperature at the middle of each entry; advances the state to the layer's end."""
+        cuts = sorted(commands)
+        bounds = [0, *[c for c in cuts if c > 0], len(start)]
+        mid_temperature = np.empty(len(start))
+        for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+            if a in commands:
+                self.target = commands[a]
+            t0 = start[a] if b > a else 0.0
+            tau = self.tau(self.target, self.temperature)
+            mid = start[a:b] + duration[a:b] / 2 - t0
+            mid_temperature[a:b] = self.target + (self.temperature - self.target) * np.exp(-mid / tau)
+            if b > a:
+                end = start[b - 1] + duration[b - 1] - t0
+                self.temperature = self.target + (self.temperature - self.target) * math.exp(-end / tau)
+        return mid_temperature

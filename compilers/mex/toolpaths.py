@@ -1,0 +1,149 @@
+"""One layer's toolpaths from its SDF and its neighbours' (millimetres): perimeters, infill, skirt, tools."""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from .infill import gyroid, rectilinear, scan_axis, solid_mask
+from .layers import LayerFrame, bilinear
+from .paths import ToolPath
+from .perimeters import is_thin, overhang_area, perimeter_paths, skirt_paths
+
+INFILL_OVERLAP = 0.15  # of a line width: infill reaches this far into the innermost perimeter's bead
+
+
+@dataclass
+class LayerWindow:
+    """Layer ``index``'s sample with the SDFs of the layers below (nearest last) and above (nearest first);
+    None stands for beyond the stack."""
+
+    index: int
+    sample: object
+    below: list[np.ndarray | None]
+    above: list[np.ndarray | None]
+
+
+def layer_windows(samples: Iterable, below: int, above: int) -> Iterator[LayerWindow]:
+    """Stream layer samples with ``below`` / ``above`` neighbours (bounded memory: ``below + above + 1``).
+
+    Each sample carries ``planar`` (its in-plane distance, :func:`~.layers.planar_sdf`); the neighbours given
+    are those."""
+    history: deque = deque([None] * below, maxlen=max(below, 1))
+    pending: deque = deque()
+    index = 0
+
+    def emit():
+        nonlocal index
+        current = pending.popleft()
+        ahead = [s.planar for s in pending][:above]
+        window = LayerWindow(index, current, list(history)[-below:] if below else [],
+                             ahead + [None] * (above - len(ahead)))
+        history.append(current.planar)
+        index += 1
+        return window
+
+    for sample in samples:
+        pending.append(sample)
+        if len(pending) > above:
+            yield emit()
+    while pending:
+        yield emit()
+
+
+@dataclass(frozen=True)
+class PathSettings:
+    """What the planner needs besides the SDF (lengths mm, density %)."""
+
+    width: float
+    perimeters: int
+    infill: str
+    infill_density: float
+    tolerance: float
+    skirt_loops: int
+    skirt_distance: float
+    brim_lines: int
+    temperature_tol: float
+    overhang_deg: float
+
+    @property
+    def planar_depth(self) -> float:
+        """How deep (mm) the in-plane distance must be exact: past the infill boundary."""
+        return (self.perimeters + 1) * self.width
+
+    @property
+    def infill_level(self) -> float:
+        """SDF level bounding the infill lines' centres."""
+        return -(self.perimeters + 0.5 - INFILL_OVERLAP) * self.width
+
+
+@dataclass
+class LayerPaths:
+    """The planned paths of one layer and what the report needs to know about it."""
+
+    paths: list[ToolPath]
+    thin: bool
+    overhang_mm2: float
+
+
+def plan_layer(window: LayerWindow, frame: LayerFrame, settings: PathSettings, height: float) -> LayerPaths:
+    """Perimeters, infill (and skirt/brim on the first layer) for one layer."""
+    sdf = window.sample.planar
+    paths = perimeter_paths(sdf, frame, settings.width, settings.perimeters, settings.tolerance)
+    if window.index == 0:
+        paths += skirt_paths(sdf, frame, settings.width, settings.skirt_loops, settings.skirt_distance,
+                             settings.brim_lines, settings.tolerance)
+    paths += infill_paths(window, sdf, frame, settings)
+    below = window.below[-1] if window.below else None
+    return LayerPaths(paths, is_thin(sdf, settings.width),
+                      overhang_area(window.sample.sdf, below, height, settings.overhang_deg, frame))
+
+
+def infill_paths(window: LayerWindow, sdf: np.ndarray, frame: LayerFrame, settings: PathSettings) -> list[ToolPath]:
+    """Solid infill near top and bottom surfaces, sparse infill elsewhere (rectilinear or gyroid).
+
+    ``sdf`` is the layer's in-plane distance; the neighbours' decide where it must be solid.
+    """
+    values = window.sample.values
+    level = settings.infill_level
+    if not (sdf < level).any():
+        return []
+    solid = solid_mask(window.below + window.above, level, sdf.shape)
+    temperature = values.get("temperature")
+    axis = scan_axis(window.index, temperature if temperature is not None and not solid.all() else None,
+                     settings.temperature_tol)
+    if settings.infill == "gyroid":
+        paths = rectilinear(sdf, solid, np.zeros(sdf.shape, np.float32), frame, level, window.index % 2,
+                            settings.width)
+        return paths + gyroid(sdf, solid, settings.infill_density / 100.0, frame, window.sample.z, level,
+                              settings.width, settings.tolerance)
+    density = values.get("infill_density")
+    if density is None:
+        density = np.full(sdf.shape, settings.infill_density, np.float32)
+    return rectilinear(sdf, solid, np.nan_to_num(density), frame, level, axis, settings.width)
+
+
+def mean_along(field: np.ndarray, frame: LayerFrame, path: ToolPath, step: float) -> np.ndarray:
+    """Mean of a layer field (scalar [ny, nx] or vector [ny, nx, k]) along a path, sampled every ``step`` mm."""
+    points = densify(path.points, step)
+    if field.ndim == 2:
+        return np.asarray(bilinear(field, frame, points).mean())
+    return np.array([bilinear(field[..., c], frame, points).mean() for c in range(field.shape[2])])
+
+
+def densify(points: np.ndarray, step: float) -> np.ndarray:
+    """The polyline's vertices plus points every ``step`` mm along each segment."""
+    out = [points[:1]]
+    for a, b in zip(points[:-1], points[1:], strict=True):
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
+        out.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
+    return np.vstack(out)
+
+
+def assign_tools(paths: list[ToolPath], fractions: np.ndarray, frame: LayerFrame, order: list[int]) -> None:
+    """Multi-tool printers: each path goes to the filament with the largest mean fraction along it."""
+    for path in paths:
+        path.tool = int(np.argmax(mean_along(fractions[..., order], frame, path, 1.0)))
