@@ -37,21 +37,29 @@ def get_compiler(name: str) -> Compiler:
 
 
 def compile_design(design, target: str, out, progress: Progress | None = None, workflow: str | None = None,
-                   force: bool = False, **options) -> Manifest:
+                   force: bool = False, client=None, cluster: str | None = None, resume: bool = False,
+                   **options) -> Manifest:
     """Resolve, plan and run one compile: ``wfab.compile(design, target="inkjet", out=DIR, ...)``.
 
     ``out`` is checked first (:func:`wfab.compilers.staging.check_output_target`): an existing file or foreign
-    folder is an error, and a previous wfab output is replaced only with ``force=True``.
+    folder is an error, and a previous wfab output is replaced only with ``force=True``. With ``client`` (a
+    ``distributed.Client``) or ``cluster`` (``"local[:N]"`` or a scheduler address) the plan runs on a Dask
+    cluster (:mod:`wfab.compilers.cluster`); ``resume`` continues such a job from its task records.
     """
+    if resume and client is None and cluster is None:
+        raise PlanError("resume applies to cluster compiles", "--resume", "add --cluster (or client=)")
     from wfab.compilers.staging import check_output_target, replacing_allowed
     from wfab.design_io import check_depth
-    from wfab.lowering import resolve_for
 
     check_depth(design)
     compiler = get_compiler(target)
     opts = compiler.make_options(**options)
     out = check_output_target(out, force)
-    resolved = resolve_for(design, compiler.required_attributes(design, opts), workflow)
+    resolved = compiler.resolve(design, opts, workflow)
     plan = compiler.plan(resolved, opts, out=out)
+    if client is not None or cluster is not None:
+        from wfab.compilers.cluster import run_on_cluster
+
+        return run_on_cluster(plan, out, progress or no_progress, client, cluster, force, resume)
     with replacing_allowed(out) if force else nullcontext():
         return compiler.run(plan, out, progress or no_progress)

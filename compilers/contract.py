@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from wfab.errors import PlanError
+from wfab.lowering import resolve_for
 
 Progress = Callable[[str, float], None]
 
@@ -71,6 +72,10 @@ class Compiler:
     def required_attributes(self, design, options) -> set[str]:
         """Attributes the resolver must supply for this design and these options."""
         return set(self.requires)
+
+    def resolve(self, design, options, workflow: str | None = None):
+        """The design wrapped with the translation chains that supply :meth:`required_attributes`."""
+        return resolve_for(design, self.required_attributes(design, options), workflow)
 
     def plan(self, design, options, out: Path | None = None) -> Plan:
         raise NotImplementedError

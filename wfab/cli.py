@@ -160,10 +160,12 @@ def _cmd_compile(args) -> int:
         workflow = args.workflow or design_workflow(args.design)
         manifest = compile_design(design, args.target, args.out, progress=progress, workflow=workflow,
                                   force=args.force, **target_options(args))
-    summary = manifest.data.get("summary")
-    if summary:
-        print(summary)
-    print(f"wrote {len(manifest.files)} file(s) to {manifest.out} in {time.perf_counter() - started:.1f} s")
+    for note in [manifest.data.get("summary"), *manifest.data.get("notes", [])]:
+        if note:
+            print(note)
+    compiled = (manifest.data.get("timings") or {}).get("total_wall_s")
+    inner = f" (of which the compile {compiled:.1f} s, the rest loading and resolving)" if compiled else ""
+    print(f"wrote {len(manifest.files)} file(s) to {manifest.out} in {time.perf_counter() - started:.1f} s wall{inner}")
     return 0
 
 

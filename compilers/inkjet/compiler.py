@@ -12,15 +12,18 @@ import os
 import time
 from pathlib import Path
 
+from wfab.analysis import attribute_catalog
 from wfab.compilers.contract import Compiler, Manifest, Progress, no_progress, register_compiler
 from wfab.compilers.inkjet.gcvf import write_gcvf
 from wfab.compilers.inkjet.options import InkjetOptions
-from wfab.compilers.inkjet.planning import InkjetPlan, make_plan, uses_color
+from wfab.compilers.inkjet.planning import DEFAULT_MATERIAL_NOTE, InkjetPlan, make_plan, uses_color
+from wfab.compilers.inkjet.printers import load_printer
 from wfab.compilers.inkjet.slab_kernel import TILE, InkjetKernel
 from wfab.compilers.shared.materials import palette_rgba
 from wfab.compilers.shared.png_stack import SliceStackWriter
 from wfab.compilers.shared.voxel_run import VoxelRun
 from wfab.compilers.staging import staged_output
+from wfab.fields import fractions
 
 
 @register_compiler
@@ -34,6 +37,14 @@ class InkjetCompiler(Compiler):
 
     def required_attributes(self, design, options: InkjetOptions) -> set[str]:
         return {"color_rgba"} if uses_color(design, options) else {"volume_fractions"}
+
+    def resolve(self, design, options: InkjetOptions, workflow: str | None = None):
+        """As every compiler; a design with no attribute at all prints in the printer's default material."""
+        if not attribute_catalog(design.node):
+            material = load_printer(options.printer).default_material
+            design = design.with_attribute("volume_fractions", fractions(**{material: 1.0})).named(
+                f"{DEFAULT_MATERIAL_NOTE} {material}")
+        return super().resolve(design, options, workflow)
 
     def plan(self, design, options: InkjetOptions, out: Path | None = None) -> InkjetPlan:
         return make_plan(design, options, out)

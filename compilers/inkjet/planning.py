@@ -22,6 +22,7 @@ from wfab.kernels.device import resolve_device
 from wfab.kernels.grid import Grid
 from wfab.kernels.sampling import attribute_requests
 
+DEFAULT_MATERIAL_NOTE = "no material intent: printer default"
 PNG_BYTES_PER_PIXEL = 1.2  # conservative compressed size of a two-material RGBA slice, bytes per pixel
 
 
@@ -61,7 +62,16 @@ class InkjetPlan:
                          "shape_xyz": list(self.grid.shape)},
                 "attribute": self.attribute, "color": self.color, "dither": self.options.dither,
                 "seed": self.options.seed, "device": self.device, "printable": self.printable,
-                "materials": [m.name for m in self.materials]}
+                "materials": [m.name for m in self.materials], "notes": self.notes}
+
+    @property
+    def notes(self) -> list[str]:
+        """What the compile decided for the user (shown by the CLI and kept in the manifest)."""
+        name = getattr(self.design.node, "name", "")
+        if name.startswith(DEFAULT_MATERIAL_NOTE):
+            return [f"the design states no material, so all of it prints in {name.rsplit(' ', 1)[1]} "
+                    f"(the {self.printer.name} profile's default material)"]
+        return []
 
 
 def uses_color(design, options: InkjetOptions) -> bool:

@@ -53,6 +53,8 @@ class PrinterProfile:
         tray_mm: Largest printable extent (x, y, z).
         modes: The layer modes, default mode first.
         min_slices: Fewest slices a job may have.
+        default_material: The model material of a design that states no material intent at all
+            (geometry only), as a slicer's default filament.
     """
 
     name: str
@@ -62,6 +64,7 @@ class PrinterProfile:
     tray_mm: tuple[float, float, float]
     modes: tuple[LayerMode, ...]
     min_slices: int = 30
+    default_material: str = "VeroPureWhite"
 
     @property
     def layer_modes(self) -> dict[str, float]:
@@ -130,7 +133,8 @@ def profile_from_dict(record: dict, where: str = "printer profile") -> PrinterPr
             name=str(record["name"]),
             pitch_mm=(MM_PER_INCH / dpi[0], MM_PER_INCH / dpi[1], modes[0].layer_mm),
             dpi=dpi, colour_limit=int(record["colour_limit"]), tray_mm=tray, modes=modes,
-            min_slices=int(record.get("min_slices", 30)))
+            min_slices=int(record.get("min_slices", 30)),
+            default_material=str(record.get("default_material", "VeroPureWhite")))
     except (KeyError, TypeError, ValueError, IndexError, ZeroDivisionError) as error:
         raise PlanError(f"malformed printer profile ({type(error).__name__}: {error})", where,
                         "a profile needs name, dpi [x, y], tray_mm [x, y, z], colour_limit and "
