@@ -1,0 +1,105 @@
+"""What a slicer project says, independent of the vendor layout: per-region settings and (virtual) extruders.
+
+Settings use generic names that each layout maps to its own keys (:mod:`~wfab.compilers.slicer.prusa`,
+:mod:`~wfab.compilers.slicer.orca`):
+
+- ``fill_density`` (percent), ``perimeters`` and ``solid_layers`` (top and bottom) are per-part settings;
+- ``temperature`` regions become virtual extruders on one physical nozzle: region ``r`` prints with
+  extruder ``r + 1`` whose nozzle temperature is the bin's temperature, and the tool-change G-code sets
+  ``M104 S<temperature>`` and ``M221 S<flow %>`` (slicers ignore per-part temperature and flow);
+- ``color`` regions print with the filament's extruder.
+Temperatures are °C, flow multipliers are fractions (``M221`` takes percent).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from wfab.compilers.slicer.meshing import RegionMesh
+from wfab.compilers.slicer.regions import Region, RegionVolume
+
+
+@dataclass
+class Project:
+    """A slicer project: one object of region parts, their settings, and the extruders they use.
+
+    Attributes:
+        name: Object name.
+        setting: What the regions carry (see :data:`wfab.compilers.slicer.options.SETTINGS`).
+        regions: The regions, in part order.
+        meshes: One closed mesh per region, in the design's frame (mm).
+        placement: Translation (mm) that puts the object on the bed (centred, resting on z = 0).
+        extruders: Per-extruder overrides (generic key -> one value per extruder); empty for one extruder.
+        virtual_extruders: The extruders share one nozzle (temperature mode).
+    """
+
+    name: str
+    setting: str
+    regions: list[Region]
+    meshes: list[RegionMesh]
+    placement: tuple[float, float, float]
+    extruders: dict[str, list[str]] = field(default_factory=dict)
+    virtual_extruders: bool = False
+
+    @property
+    def extruder_count(self) -> int:
+        return max(1, len(next(iter(self.extruders.values()), [])))
+
+    def part_settings(self, region: Region) -> dict[str, str]:
+        """Generic per-part settings of ``region``."""
+        if self.setting == "fill_density":
+            return {"fill_density": f"{region.value:g}%"}
+        if self.setting == "perimeters":
+            return {"perimeters": str(int(region.value))}
+        if self.setting == "solid_layers":
+            return {"top_solid_layers": str(int(region.value)), "bottom_solid_layers": str(int(region.value))}
+        return {"extruder": str(self.extruder_of(region))}
+
+    def extruder_of(self, region: Region) -> int:
+        """The 1-based extruder printing ``region`` (1 unless temperature or colour regions)."""
+        if self.setting == "temperature":
+            return self.regions.index(region) + 1
+        if self.setting == "color":
+            return region.index + 1
+        return 1
+
+    def flow_percent(self) -> list[int]:
+        """``M221`` percentages per virtual extruder (temperature mode)."""
+        return [int(round(100.0 * (r.flow if r.flow is not None else 1.0))) for r in self.regions]
+
+
+def placement_for(meshes: list[RegionMesh], bed_centre: tuple[float, float]) -> tuple[float, float, float]:
+    """The translation (mm) centring the meshes' box on ``bed_centre`` with its bottom on z = 0."""
+    lo = np.min([m.vertices.min(axis=0) for m in meshes], axis=0)
+    hi = np.max([m.vertices.max(axis=0) for m in meshes], axis=0)
+    return (float(bed_centre[0] - (lo[0] + hi[0]) / 2), float(bed_centre[1] - (lo[1] + hi[1]) / 2), float(-lo[2]))
+
+
+def extruder_overrides(volume: RegionVolume, setting: str, filaments: list[str] | None) -> dict[str, list[str]]:
+    """Generic per-extruder values: temperatures for virtual extruders, colours for filaments."""
+    if setting == "temperature":
+        temps = [f"{r.value:g}" for r in volume.regions]
+        return {"temperature": temps, "first_layer_temperature": temps, "extrusion_multiplier": ["1"] * len(temps)}
+    if setting == "color" and filaments:
+        return {"filament_colour": list(filaments), "extruder_colour": list(filaments)}
+    return {}
+
+
+def toolchange_flow_gcode(flow_percent: list[int], next_extruder: str, temperature: str | None = None) -> str:
+    """Tool-change G-code for virtual extruders: a comment, ``M104`` (optional) and ``M221`` per extruder.
+
+    Args:
+        flow_percent: ``M221`` percentage of each virtual extruder.
+        next_extruder: The slicer's placeholder for the next extruder's index (``next_extruder``).
+        temperature: A placeholder expression for the next extruder's temperature, or None when the slicer
+            sets it itself.
+    """
+    lines = [f"; wfab region change: virtual extruder [{next_extruder}]"]
+    if temperature:
+        lines.append(f"M104 S{{{temperature}}}")
+    branches = "".join(f"{{{'if' if i == 0 else 'elsif'} {next_extruder}=={i}}}M221 S{pct}"
+                       for i, pct in enumerate(flow_percent))
+    lines.append(branches + "{endif}")
+    return "\\n".join(lines)
