@@ -134,10 +134,10 @@ class DesignApp(WebApp):
         step = 0.5 * float(min(self.image.spacing))  # half a voxel into the body, past the sampled surface
         self.show_probe(self.fields.probe(point + step * ray / max(np.linalg.norm(ray), 1e-12)))
 
-    def probe_typed(self) -> None:
-        """Probe the point typed in the x, y, z box."""
+    def probe_typed(self, text: str) -> None:
+        """Probe the point typed in the x, y, z box (``text``: three numbers in mm)."""
         try:
-            point = [float(v) for v in str(self.state.probe_input).replace(",", " ").split()]
+            point = [float(v) for v in str(text).replace(",", " ").split()]
         except ValueError:
             point = []
         if len(point) != 3:
@@ -215,7 +215,7 @@ class DesignApp(WebApp):
             html.Input(type="checkbox", v_model=("probe_on",), id="probe_on")
         with self.row("At x, y, z"):
             html.Input(v_model=("probe_input", ""), id="probe_input", style="width: 130px;")
-            html.Button("probe", click=self.probe_typed, id="probe_button")
+            html.Button("probe", click=(self.probe_typed, "[probe_input]"), id="probe_button")
         html.Div("{{ probe_point }}", id="probe_point", style="font-size: 12px;")
         with html.Table(id="probe_table", style="font-size: 12px;"):
             with html.Tr(v_for="r in probe_rows", key="r.name"):

@@ -103,7 +103,7 @@ class WebApp:
         self.ctrl.on_server_ready.add(announce)
         with _plain_argv():  # trame reads sys.argv for its own options; wfab's are not for it
             self.server.start(port=port, host=host, open_browser=False, show_connection_info=False,
-                              timeout=0, disable_logging=True)
+                              timeout=0)
         self.plotter.close()
 
 
