@@ -10,6 +10,7 @@ import argparse
 import re
 import sys
 import time
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -69,6 +70,9 @@ def build_parser(target: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--workflow", help="workflow tag (material system), e.g. j750, foaming-tpu")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="any other compiler option")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--cluster", metavar="ADDRESS|local[:N]",
+                   help="run on a Dask cluster: a scheduler address (tcp://HOST:8786) or local worker processes")
+    p.add_argument("--resume", action="store_true", help="with --cluster: continue a stopped job from its task records")
     _add_target_flags(p, target)
 
     p = sub.add_parser("preview", help="render a design's surface coloured by an attribute (PNG or a window)")
@@ -156,10 +160,10 @@ def _cmd_compile(args) -> int:
 
     design = load_design(args.design)
     started = time.perf_counter()
-    with ProgressDisplay(enabled=not args.quiet) as progress:
+    with _cluster(args) as client, ProgressDisplay(enabled=not args.quiet) as progress:
         workflow = args.workflow or design_workflow(args.design)
         manifest = compile_design(design, args.target, args.out, progress=progress, workflow=workflow,
-                                  force=args.force, **target_options(args))
+                                  force=args.force, client=client, resume=args.resume, **target_options(args))
     for note in [manifest.data.get("summary"), *manifest.data.get("notes", [])]:
         if note:
             print(note)
@@ -167,6 +171,20 @@ def _cmd_compile(args) -> int:
     inner = f" (of which the compile {compiled:.1f} s, the rest loading and resolving)" if compiled else ""
     print(f"wrote {len(manifest.files)} file(s) to {manifest.out} in {time.perf_counter() - started:.1f} s wall{inner}")
     return 0
+
+
+@contextmanager
+def _cluster(args):
+    """The Dask client of ``--cluster`` (its dashboard link printed), or None."""
+    if not args.cluster:
+        yield None
+        return
+    from wfab.compilers.cluster import cluster_client
+
+    with cluster_client(args.cluster) as client:
+        if client.dashboard_link and not args.quiet:
+            print(f"dask dashboard: {client.dashboard_link}", file=sys.stderr)
+        yield client
 
 
 def _cmd_preview(args) -> int:

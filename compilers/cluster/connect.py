@@ -72,7 +72,8 @@ def local_cluster(count: int | None = None, gpus: int | None = None):
         dashboard = None
     scheduler = {"cls": Scheduler, "options": {"dashboard_address": dashboard}}
     specs = worker_specs(count, gpus, os.cpu_count() or 1)
-    return SpecCluster(workers=specs, scheduler=scheduler, silence_logs=logging.ERROR, name="wfab")
+    template = next(iter(specs.values()))  # what scale() adds (same env as worker 0)
+    return SpecCluster(workers=specs, scheduler=scheduler, worker=template, silence_logs=logging.ERROR, name="wfab")
 
 
 def parse_cluster(spec: str) -> tuple[str, int | None]:

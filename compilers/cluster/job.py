@@ -7,10 +7,11 @@ merge their records into the same slice stack and manifest a single process writ
   colour top view of the fidelity report) carries state from layer k to k + 1: range i then runs after
   range i - 1 and starts from its carried state (a chain of dependent tasks), so labels equal a single run's.
 - The staging folder ``.<out>.partial-cluster-<job key>`` sits beside the output on storage every worker
-  sees; workers write slices there, named by layer. The client renumbers (dropped empty layers), pads to
-  ``min_slices``, writes the archive and manifest, removes the task records and renames the folder only when
-  every task succeeded. Bad input (a typed wfab error) removes the folder; anything else (Ctrl-C, a lost
-  client or cluster) keeps it for ``--resume``.
+  sees; workers write slices there, named by layer. Only when every task succeeded does the client move
+  them into the output's own staged folder (renumbered past dropped empty layers, padded to
+  ``min_slices``), write the archive and manifest there and rename it to the output
+  (:func:`~wfab.compilers.staging.staged_output`). Bad input (a typed wfab error) removes the job's folder;
+  anything else (Ctrl-C, a lost client or cluster) keeps it for ``--resume``.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from wfab.compilers.inkjet.slab_kernel import TILE
 from wfab.compilers.shared.materials import palette_rgba
 from wfab.compilers.shared.png_stack import encode_slice, palette_lut, pick_compressor
 from wfab.compilers.shared.voxel_run import VoxelRun
-from wfab.compilers.staging import _replace, check_output_target, current_umask
+from wfab.compilers.staging import check_output_target, current_umask, staged_output
 from wfab.errors import CompileCancelled, PlanError, WfabError
 from wfab.kernels.schedule import split_layers
 
@@ -187,23 +188,24 @@ class ClusterJob:
         self.progress(STAGE, done / max(1, self.job.layers))
 
     def _finish(self, records: list[dict], started: float) -> Manifest:
-        """Renumber, pad, merge the sums and write the manifest; then rename the folder into place."""
+        """Move the slices into the output's own staged folder (renumbered, padded), merge the sums, write the
+        archive and manifest; the output appears when that folder is renamed, then the job's folder goes."""
         self.progress("encode", 0.0)
-        files, stack = self._arrange_slices(records)
         voxels = VoxelRun(self.plan, None, self.progress, TILE)
         voxels.absorb([record["partial"] for record in records], records[-1]["carry"])
-        shutil.rmtree(records_folder(self.staging))
-        manifest = _MergedInkjetRun(self.plan, self.out, voxels)._manifest(self.staging, files, stack, started)
-        manifest.data["timings"].update(cluster_tasks=len(records),
-                                        cluster_task_wall_s=float(sum(float(r["wall_s"]) for r in records)))
-        manifest.write(self.staging / "manifest.json")
+        with staged_output(self.out, self.force) as final:
+            files, stack = self._arrange_slices(records, final)
+            manifest = _MergedInkjetRun(self.plan, self.out, voxels)._manifest(final, files, stack, started)
+            manifest.data["timings"].update(cluster_tasks=len(records),
+                                            cluster_task_wall_s=float(sum(float(r["wall_s"]) for r in records)))
+            manifest.write(final / "manifest.json")
+        shutil.rmtree(self.staging, ignore_errors=True)
         self.progress("encode", 1.0)
-        _replace(self.staging, self.out, self.force)
         return manifest
 
-    def _arrange_slices(self, records: list[dict]) -> tuple[list[Path], StackSummary]:
-        """The final slice files: empty end layers dropped and the rest renumbered (unless ``keep_empty``),
-        empty slices added up to ``min_slices``; and the stack's counts."""
+    def _arrange_slices(self, records: list[dict], final: Path) -> tuple[list[Path], StackSummary]:
+        """The slice files moved into ``final``: empty end layers dropped and the rest renumbered (unless
+        ``keep_empty``), empty slices added up to ``min_slices``; and the stack's counts."""
         options, (nz, ny, nx) = self.job.options, self.plan.grid_zyx
         nonempty = np.concatenate([np.asarray(r["nonempty"], bool) for r in records])
         counts = np.sum([np.asarray(r["counts"], np.int64) for r in records], axis=0)
@@ -211,34 +213,30 @@ class ClusterJob:
         if not options.keep_empty:
             filled = np.flatnonzero(nonempty)
             first, last = (int(filled[0]), int(filled[-1])) if filled.size else (nz, nz - 1)
-        files = self._renumber(first, last, nz)
+        files = self._move(first, last, final)
         counts[0] -= (nz - len(files)) * ny * nx
-        files += self._pad(len(files), (ny, nx))
+        files += self._pad(len(files), (ny, nx), final)
         counts[0] += (len(files) - (last - first + 1)) * ny * nx
         encode = sum(float(r["encode_thread_s"]) for r in records)
         return files, StackSummary(counts, first, encode, sum(float(r["write_thread_s"]) for r in records))
 
-    def _renumber(self, first: int, last: int, nz: int) -> list[Path]:
+    def _move(self, first: int, last: int, final: Path) -> list[Path]:
+        """Layers ``first..last`` moved into ``final`` as slices ``0..last - first``."""
         prefix, files = self.job.options.prefix, []
-        for layer in range(nz):
-            path = self.staging / slice_name(prefix, layer)
-            if first <= layer <= last:
-                target = self.staging / slice_name(prefix, layer - first)
-                if target != path:
-                    os.replace(path, target)
-                files.append(target)
-            else:
-                path.unlink()
+        for layer in range(first, last + 1):
+            target = final / slice_name(prefix, layer - first)
+            os.replace(self.staging / slice_name(prefix, layer), target)
+            files.append(target)
         return files
 
-    def _pad(self, count: int, plane: tuple[int, int]) -> list[Path]:
+    def _pad(self, count: int, plane: tuple[int, int], final: Path) -> list[Path]:
         """Empty slices after the ``count`` written, up to ``min_slices``."""
         missing = self.job.options.min_slices - count
         if missing <= 0:
             return []
         lut = palette_lut(palette_rgba(self.plan.materials))
         empty = encode_slice(np.zeros(plane, np.uint8), lut, pick_compressor(self.job.options.compressor))
-        paths = [self.staging / slice_name(self.job.options.prefix, count + i) for i in range(missing)]
+        paths = [final / slice_name(self.job.options.prefix, count + i) for i in range(missing)]
         for path in paths:
             path.write_bytes(empty)
         return paths

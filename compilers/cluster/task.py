@@ -74,13 +74,20 @@ def prepared(job: JobSpec):
     return _PREPARED[cache_key]
 
 
-def _progress_sender(job: JobSpec, k0: int, k1: int):
-    """``progress(stage, fraction)`` that tells the client through the scheduler's event log."""
+def _this_worker():
+    """The Dask worker running this task, or None outside one."""
     try:
         from distributed import get_worker
 
-        worker = get_worker()
+        return get_worker()
     except (ImportError, ValueError):
+        return None
+
+
+def _progress_sender(job: JobSpec, k0: int, k1: int):
+    """``progress(stage, fraction)`` that tells the client through the scheduler's event log."""
+    worker = _this_worker()
+    if worker is None:
         return lambda stage, fraction: None
 
     def send(stage: str, fraction: float) -> None:
@@ -105,7 +112,8 @@ def run_range(job: JobSpec, k0: int, k1: int, data: list[DataPayload], below: di
     counts, nonempty, sizes, seconds = _write_slices(job, plan, voxels, k0, k1)
     record = {"k0": k0, "k1": k1, "counts": counts, "nonempty": nonempty, "slice_bytes": sizes,
               "encode_thread_s": seconds[0], "write_thread_s": seconds[1], "partial": voxels.partial(k0, k1),
-              "carry": voxels.carry(), "wall_s": time.perf_counter() - started}
+              "carry": voxels.carry(), "wall_s": time.perf_counter() - started,
+              "worker": getattr(_this_worker(), "address", "")}
     save_record(staging, record)
     return record
 

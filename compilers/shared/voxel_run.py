@@ -13,6 +13,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
+import warp as wp
 
 from wfab.compilers.contract import Progress
 from wfab.compilers.shared.fidelity import ColorFidelity, FidelityAccumulator, format_report
@@ -45,6 +46,28 @@ def slab_plan(plan, tile: int, keep_fractions: bool = False) -> SlabPlan:
     per_voxel = 1 + (4 * 8 if wide else 0) + (16 if plan.color else 0) + (4 if plan.scanlines_on_device else 0)
     budget = SLAB_BUDGET_BYTES["cpu" if plan.device == "cpu" else "cuda"]
     return SlabPlan.from_budget(nz, nx * ny * per_voxel, budget, multiple=tile)
+
+
+def export_allocator_state(allocator) -> dict[str, np.ndarray]:
+    """What a layer-ordered allocator (error diffusion) carries into its next slab: every Warp array it
+    holds (host copies) and the next layer it expects."""
+    state = {name: value.numpy() for name, value in vars(allocator).items() if isinstance(value, wp.array)}
+    return {**state, "next_z0": np.int64(allocator.next_z0)}
+
+
+def import_allocator_state(allocator, state: dict[str, np.ndarray]) -> None:
+    """Continue from :func:`export_allocator_state` of the same allocator kind over the layers below.
+
+    Raises:
+        PlanError: The state is of another allocator or grid.
+    """
+    arrays = {name: value for name, value in vars(allocator).items() if isinstance(value, wp.array)}
+    if set(arrays) != set(state) - {"next_z0"} or any(arrays[n].shape != state[n].shape for n in arrays):
+        raise PlanError("the carried allocation state does not match this allocator", "VoxelRun.start_range",
+                        "continue a z-range only from the one below it, of the same job and wfab version")
+    for name, array in arrays.items():
+        array.assign(np.ascontiguousarray(state[name]))
+    allocator.next_z0 = int(state["next_z0"])
 
 
 class VoxelRun:
@@ -123,7 +146,7 @@ class VoxelRun:
             raise PlanError(f"layers from {k0} need the carried state of the layers below", "VoxelRun.start_range",
                             "run the z-ranges in order, passing each one's carry() to the next")
         if self.allocator is not None and carry is not None:
-            self.allocator.import_carry(carry["allocator"])
+            import_allocator_state(self.allocator, carry["allocator"])
         if self.color_fidelity is not None:
             if carry is not None:
                 self.color_fidelity.import_state(carry["color"])
@@ -139,7 +162,7 @@ class VoxelRun:
         """The state the next z-range continues from (None when layers are independent)."""
         if not self.chained:
             return None
-        return {"allocator": self.allocator.export_carry() if self.allocator is not None else None,
+        return {"allocator": export_allocator_state(self.allocator) if self.allocator is not None else None,
                 "color": self.color_fidelity.export_state() if self.color_fidelity is not None else None}
 
     def partial(self, k0: int, k1: int) -> dict:

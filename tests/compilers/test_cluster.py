@@ -1,0 +1,267 @@
+"""Cluster compiles on a LocalCluster of worker processes: byte-identical to the single-process compile.
+
+Every slice file is hashed (PNG bytes: client and workers deflate with the same library) and the manifests
+are compared whole, timings aside. One cluster of three workers serves the module; tests that need fewer
+workers scale it down and back.
+"""
+
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+distributed = pytest.importorskip("distributed")
+
+import wfab as wf  # noqa: E402
+from wfab.compilers.cluster import local_cluster, parse_cluster, worker_specs  # noqa: E402
+from wfab.compilers.cluster.records import finished_records  # noqa: E402
+from wfab.design_io import save_design  # noqa: E402
+from wfab.errors import PlanError, UndefinedAttributeError  # noqa: E402
+
+PITCH = (25.4 / 600, 25.4 / 300, 0.027)
+VOXEL = (PITCH[0] * 4, PITCH[1] * 2, PITCH[2] * 2)  # 8 x 3 x 2.16 mm bar: 48 x 18 x 40 voxels, 5 z-ranges
+UNSTABLE = ("timings", "samples_per_second", "out")
+
+
+def graded_bar(height: float = 2.16):
+    soft, rigid = wf.fractions(agilus30=1.0, vero=0.0), wf.fractions(agilus30=0.3, vero=0.7)
+    return wf.box((8.0, 3.0, height)).with_attribute("volume_fractions",
+                                                     wf.linear(soft, rigid, (-4, 0, 0), (4, 0, 0)))
+
+
+def fingerprint(out: Path) -> tuple[dict, dict]:
+    """(manifest without timings, {file: sha256}) of an output folder; the folder holds nothing else."""
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert sorted(os.listdir(out)) == sorted(manifest["files"])
+    for key in UNSTABLE:
+        manifest.pop(key)
+    hashes = {name: hashlib.sha256((out / name).read_bytes()).hexdigest() for name in manifest["files"]
+              if name != "manifest.json"}
+    return manifest, hashes
+
+
+def no_leftovers(parent: Path) -> None:
+    assert not [p.name for p in parent.iterdir() if ".partial" in p.name]
+
+
+@pytest.fixture(scope="module")
+def client():
+    cluster = local_cluster(3, gpus=0)
+    with distributed.Client(cluster) as connected:
+        connected.wait_for_workers(3)
+        yield connected
+    cluster.close()
+
+
+def with_workers(client, count: int) -> None:
+    client.cluster.scale(count)
+    deadline = time.time() + 60
+    while len(client.scheduler_info()["workers"]) != count and time.time() < deadline:
+        time.sleep(0.1)
+    assert len(client.scheduler_info()["workers"]) == count
+
+
+_REFERENCE: dict = {}
+
+
+def reference(tmp_path_factory, name: str, design, **options):
+    """The single-process compile of a case (once per module)."""
+    if name not in _REFERENCE:
+        out = tmp_path_factory.mktemp("single") / name
+        wf.compile(design, target="inkjet", out=out, **options)
+        _REFERENCE[name] = fingerprint(out)
+    return _REFERENCE[name]
+
+
+def check_every_dither(client, tmp_path, tmp_path_factory, workers: int) -> None:
+    """Stochastic, blue noise and error diffusion on ``workers`` workers equal the single-process compiles."""
+    with_workers(client, workers)
+    for dither in ("stochastic", "blue-noise", "error-diffusion"):
+        expected = reference(tmp_path_factory, dither, graded_bar(), dither=dither, voxel=VOXEL, seed=3)
+        seen: list[tuple[str, float]] = []
+        out = tmp_path / dither
+        manifest = wf.compile(graded_bar(), target="inkjet", out=out, dither=dither, voxel=VOXEL, seed=3,
+                              client=client, progress=lambda stage, fraction, seen=seen: seen.append((stage, fraction)))
+        assert fingerprint(out) == expected, dither
+        assert manifest.data["timings"]["cluster_tasks"] == 5
+        assert ("sample+allocate", 1.0) in seen and seen[-1] == ("encode", 1.0)
+    no_leftovers(tmp_path)
+
+
+# Tests run in file order: three workers first, then two, then one (scaling down is cheap, up is not).
+def test_three_workers_equal_single_process(client, tmp_path, tmp_path_factory):
+    check_every_dither(client, tmp_path, tmp_path_factory, 3)
+
+
+def test_dropped_empty_layers_and_padding_match(client, tmp_path, tmp_path_factory):
+    design = wf.union(wf.sphere(1.0), wf.sphere(0.8).translate((0, 0, 3.0))).with_attribute(
+        "volume_fractions", wf.fractions(vero=0.6, agilus30=0.4))
+    options = {"voxel": (PITCH[0] * 8, PITCH[1] * 4, PITCH[2] * 4), "keep_empty": False, "min_slices": 60}
+    expected = reference(tmp_path_factory, "sparse", design, **options)
+    with_workers(client, 3)
+    wf.compile(design, target="inkjet", out=tmp_path / "out", client=client, **options)
+    manifest, hashes = fingerprint(tmp_path / "out")
+    assert (manifest, hashes) == expected
+    assert manifest["first_layer"] > 0 and manifest["slices"] == 60
+
+
+def _kill_a_busy_worker(client, stop: threading.Event) -> list[str]:
+    """Kill (SIGKILL) the first worker seen running a wfab task; its address."""
+    while not stop.is_set():
+        busy = [address for address, keys in client.processing().items() if any("wfab-" in str(k) for k in keys)]
+        if busy:
+            pid = client.run(os.getpid, workers=[busy[0]])[busy[0]]
+            os.kill(pid, signal.SIGKILL)
+            return busy[:1]
+        time.sleep(0.005)
+    return []
+
+
+def test_worker_killed_mid_job_gives_the_same_output(client, tmp_path, tmp_path_factory):
+    design = graded_bar(height=3.0)  # 56 layers: 7 chained z-ranges
+    expected = reference(tmp_path_factory, "tall-ed", design, dither="error-diffusion", voxel=VOXEL)
+    with_workers(client, 3)
+    stop, killed = threading.Event(), []
+    killer = threading.Thread(target=lambda: killed.extend(_kill_a_busy_worker(client, stop)))
+    killer.start()
+    try:
+        wf.compile(design, target="inkjet", out=tmp_path / "out", dither="error-diffusion", voxel=VOXEL, client=client)
+    finally:
+        stop.set()
+        killer.join()
+    assert killed, "no worker was seen running a task"
+    assert fingerprint(tmp_path / "out") == expected
+    deadline = time.time() + 30
+    while killed[0] in client.scheduler_info()["workers"] and time.time() < deadline:
+        time.sleep(0.05)
+    assert killed[0] not in client.scheduler_info()["workers"]  # it really died (its nanny starts a new one)
+    with_workers(client, 3)
+
+
+def test_two_workers_equal_single_process(client, tmp_path, tmp_path_factory):
+    check_every_dither(client, tmp_path, tmp_path_factory, 2)
+
+
+def test_sampled_data_reaches_each_worker_once(client, tmp_path, tmp_path_factory):
+    import trimesh
+    import warp
+
+    from wfab.sampled import mesh, volume
+
+    torus = Path(warp.__file__).parent / "tests" / "assets" / "torus.nvdb"
+    ring = volume(str(torus)).threshold(0.0, inside="below").with_attribute(
+        "volume_fractions", wf.fractions(vero=0.7, agilus30=0.3))
+    capsule = mesh(trimesh.creation.capsule(height=1.0, radius=0.5, count=[12, 12])).translate((1.0, 2.0, 3.0))
+    design = wf.union(ring, capsule.with_attribute("volume_fractions", wf.fractions(vero=0.2, agilus30=0.8)))
+    options = {"voxel": (PITCH[0] * 2, PITCH[1], PITCH[2] * 2), "min_slices": 0}
+    expected = reference(tmp_path_factory, "sampled", design, **options)
+    with_workers(client, 2)
+    before = client.run(_unpacked)
+    wf.compile(design, target="inkjet", out=tmp_path / "out", client=client, **options)
+    assert fingerprint(tmp_path / "out") == expected
+    from wfab.compilers.cluster.data import sampled_keys
+
+    keys = sampled_keys(design)
+    assert len(keys) == 3  # the NanoVDB grid, its level set densified by threshold, the mesh
+    grown = {address: {key: count - before[address].get(key, 0) for key, count in counts.items()}
+             for address, counts in client.run(_unpacked).items()}
+    assert all(grown[address].get(key, 0) <= 1 for address in grown for key in keys), grown
+    assert all(sum(grown[address].get(key, 0) for address in grown) >= 1 for key in keys), grown
+
+
+def _unpacked() -> dict:
+    from wfab.compilers.cluster.data import UNPACKED
+
+    return dict(UNPACKED)
+
+
+def test_resume_after_the_client_died(client, tmp_path, tmp_path_factory):
+    design = graded_bar(height=3.0)
+    expected = reference(tmp_path_factory, "tall-ed", design, dither="error-diffusion", voxel=VOXEL)
+    with_workers(client, 2)
+    path = save_design(design, tmp_path / "bar.json")
+    out = tmp_path / "out"
+    voxel = ",".join(str(v) for v in VOXEL)
+    command = [sys.executable, "-m", "wfab", "compile", str(path), "--target", "inkjet", "-o", str(out), "--quiet",
+               "--cluster", client.scheduler.address, "--dither", "error-diffusion", "--voxel", voxel]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    staging = _wait_for_records(tmp_path, process, 2)
+    process.kill()
+    process.wait()
+    time.sleep(0.5)
+    done = finished_records(staging, "slice_", 5)
+    stamps = {k0: (staging / f"slice_{k0:05d}.png").stat().st_mtime_ns for k0 in done}
+    assert not out.exists() and done
+    wf.compile(design, target="inkjet", out=out, dither="error-diffusion", voxel=VOXEL, client=client, resume=True)
+    assert fingerprint(out) == expected
+    assert {k0: (out / f"slice_{k0:05d}.png").stat().st_mtime_ns for k0 in done} == stamps  # not recomputed
+    no_leftovers(tmp_path)
+
+
+def _wait_for_records(parent: Path, process, count: int) -> Path:
+    deadline = time.time() + 90
+    while time.time() < deadline and process.poll() is None:
+        for staging in parent.glob(".out.partial-cluster-*"):
+            if len(list((staging / ".wfab-tasks").glob("task_*.npz"))) >= count:
+                return staging
+        time.sleep(0.02)
+    pytest.fail("the cluster compile finished or failed before two tasks were recorded")
+
+
+def test_one_worker_equals_single_process(client, tmp_path, tmp_path_factory):
+    check_every_dither(client, tmp_path, tmp_path_factory, 1)
+
+
+def test_an_error_on_a_worker_reaches_the_caller_and_leaves_nothing(client, tmp_path):
+    from wfab.sampled import volume
+
+    hardness = volume(np.full((4, 4, 4), 70.0, np.float32), attribute="shore_hardness", spacing=0.5,
+                      origin=(-1, -1, -0.5))
+    design = wf.box((4.0, 3.0, 1.0)).with_attribute("shore_hardness", hardness.field())  # undefined off the data
+    with pytest.raises(UndefinedAttributeError, match="volume_fractions"):
+        wf.compile(design, target="inkjet", out=tmp_path / "out", voxel=VOXEL, client=client)
+    assert not (tmp_path / "out").exists()
+    no_leftovers(tmp_path)
+
+
+def test_cluster_values_and_unsupported_targets_are_clear_errors(tmp_path):
+    assert parse_cluster("local") == ("local", None) and parse_cluster("local:3") == ("local", 3)
+    assert parse_cluster("tcp://10.0.0.1:8786") == ("remote", None)
+    for bad in ("local:0", "localhost", "10.0.0.1:8786"):
+        with pytest.raises(PlanError, match="--cluster"):
+            parse_cluster(bad)
+    with pytest.raises(PlanError, match="resume applies to cluster compiles"):
+        wf.compile(graded_bar(), target="inkjet", out=tmp_path / "a", voxel=VOXEL, resume=True)
+
+
+def test_raster_target_on_a_cluster_is_refused(client, tmp_path):
+    with pytest.raises(PlanError, match="cluster compiles support the inkjet target"):
+        wf.compile(graded_bar(), target="raster", out=tmp_path / "r", client=client)
+
+
+def test_cli_bad_cluster_prints_one_line_and_exits_1(tmp_path, capsys):
+    from wfab.cli import main
+
+    path = save_design(graded_bar(), tmp_path / "bar.json")
+    code = main(["compile", str(path), "--target", "inkjet", "-o", str(tmp_path / "o"), "--cluster", "nowhere"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 1 and len(err) == 1 and "neither local[:N] nor a scheduler address" in err[0]
+
+
+def test_one_worker_per_gpu_sees_only_its_card():
+    specs = worker_specs(None, gpus=4, cores=64)
+    assert len(specs) == 4
+    envs = [spec["options"]["env"] for spec in specs.values()]
+    assert [env["CUDA_VISIBLE_DEVICES"] for env in envs] == ["0", "1", "2", "3"]
+    assert {env["WFAB_CLUSTER_THREADS"] for env in envs} == {"16"}
+    cpu = worker_specs(3, gpus=0, cores=2)
+    assert len(cpu) == 3 and all("CUDA_VISIBLE_DEVICES" not in s["options"]["env"] for s in cpu.values())
+    assert np.all([s["options"]["nthreads"] == 1 for s in cpu.values()])
