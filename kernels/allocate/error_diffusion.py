@@ -4,19 +4,28 @@ Per voxel, the material maximising (requested fraction + accumulated error) is c
 materials requested there; the one-hot choice is subtracted and the residual error vector is
 diffused to unprocessed neighbours: Floyd–Steinberg weights (7, 3, 5, 1)/16 in the layer and a
 plus-shaped stencil (centre 4, sides 1) into the next layer, 2/3 and 1/3 of the error respectively.
+The share sent down ramps from 0 to its full value over the body's first 16 layers and back to 0 over
+the grid's last 16, so the error in flight is realised gradually at the top instead of in one layer.
+
+Conservation: every share is split exactly (the last inside target gets the remainder), so no error
+leaves the body. Weights are renormalised to the targets inside the body; a voxel with no inside target
+in its layer sends all its error down (in the grid's top layer: to its row's carry). Error sent down from
+a voxel with no inside target above it (a top surface inside the grid) goes into its row's carry, which
+the next layer splits exactly over that row's inside voxels (carries of empty rows move to the next
+non-empty row). Only the carry left after the grid's last layer is dropped.
 
 Exactness and parallelism:
-- Fractions and errors are Q16 fixed-point int32, so results are byte-identical on CPU and CUDA.
-- The schedule is a *pull*: each voxel gathers the stored residuals of its already processed
-  neighbours. Integer sums do not depend on order, so the sequential CPU scan (one launch per slab)
-  and the GPU wavefront (voxel (p, r) of a layer at step p + 2r, lag-2 parallel Floyd–Steinberg)
-  give the same labels.
-- Weights are renormalised to neighbours inside the body, so no error leaks out. A voxel with no
-  inside neighbour in its layer sends all its error down; error reaching the top surface is dropped.
+- Fractions and errors are Q16 fixed-point int32 with integer shares (multiply by a Q16 reciprocal of
+  the weight sum, shift; remainder to the last target), so results are byte-identical on CPU and CUDA.
+- Per layer: a parallel pass pushes the previous layer's downward error into this layer (it needs only
+  this layer's inside mask, so nothing looks ahead and labels do not depend on slab sizes), a row pass
+  places the carries, then the in-layer scan pushes error forward. Integer atomic sums do not depend on
+  order, so the sequential CPU scan (one launch per layer) and the GPU wavefront (voxel (p, r) of a
+  layer at step p + 2 r, lag-2 parallel Floyd–Steinberg) give the same labels.
 - Against worms and layer-to-layer structure, the scan orientation cycles with the global layer
   (x flipped on odd z, y flipped when z & 2) and a small seeded jitter perturbs the decision only.
-- The state carried from one layer to the next (residuals and inside mask of the last layer, one
-  layer each) is kept between slabs, so labels do not depend on the slab size.
+- The state carried from one layer to the next (downward error, depth in the body, row carries) is kept
+  between slabs.
 
 Axes: ``fractions[z, y, x, m]``; rows of a layer run along x.
 """
@@ -27,7 +36,7 @@ import numpy as np
 import warp as wp
 
 from wfab.errors import PlanError
-from wfab.kernels.allocate.hashing import MAX_MATERIALS, hash_stream, voxel_hash
+from wfab.kernels.allocate.hashing import HASH_GOLDEN, HASH_MUL_A, MAX_MATERIALS, voxel_hash
 from wfab.kernels.allocate.slabs import Allocator, Slab
 
 vec8i = wp.types.vector(length=MAX_MATERIALS, dtype=wp.int32)
@@ -35,7 +44,7 @@ vec8i = wp.types.vector(length=MAX_MATERIALS, dtype=wp.int32)
 ONE = 65536
 """Q16 fixed point: a fraction of 1.0 is 65536."""
 RESIDUAL_LIMIT = 8 * ONE
-"""Residual error components are clamped to +-8 (keeps int32 products below 2^30)."""
+"""Residual error components are clamped to +-8 (a guard: conserved error stays far below it)."""
 W_IN_LAYER = 16
 """Sum of the in-layer weights (7, 3, 5, 1)."""
 W_NEXT_LAYER = 8
@@ -43,18 +52,18 @@ W_NEXT_LAYER = 8
 W_TOTAL = W_IN_LAYER + W_NEXT_LAYER
 RAMP_LAYERS = 16
 """The share sent down grows from 0 (bottom surface) to its full value over this many layers."""
-_W_UNIT = W_TOTAL * RAMP_LAYERS
+DOWN_UNIT = 256
+"""The share sent down is ``down_share(depth) / DOWN_UNIT`` of the error (``error * share >> 8``)."""
 
 _ONE = wp.constant(ONE)
 _LIMIT = wp.constant(RESIDUAL_LIMIT)
-_W_IN = wp.constant(W_IN_LAYER)
-_W_NEXT = wp.constant(W_NEXT_LAYER)
-_W_TOTAL = wp.constant(W_TOTAL)
 _RAMP = wp.constant(RAMP_LAYERS)
-_UNIT = wp.constant(_W_UNIT)
+_DOWN_UNIT = wp.constant(DOWN_UNIT)
+_DOWN_FULL = wp.constant(DOWN_UNIT * W_NEXT_LAYER)
+_DOWN_NORM = wp.constant(W_TOTAL * RAMP_LAYERS)
 
 
-@wp.func
+@wp.func(inline=True)
 def scan_flip(i: int, n: int, flip: int) -> int:
     """Maps a scan position to a grid index (and back): reversed when ``flip`` is 1."""
     if flip == 1:
@@ -62,19 +71,7 @@ def scan_flip(i: int, n: int, flip: int) -> int:
     return i
 
 
-@wp.func
-def inside_scan(inside: wp.array3d(dtype=wp.uint8), layer: int, p: int, r: int, fx: int, fy: int) -> int:
-    """1 when scan position (p, r) of ``inside[layer]`` exists and is inside, else 0."""
-    ny = inside.shape[1]
-    nx = inside.shape[2]
-    if p < 0 or p >= nx or r < 0 or r >= ny:
-        return 0
-    if inside[layer, scan_flip(r, ny, fy), scan_flip(p, nx, fx)] == wp.uint8(0):
-        return 0
-    return 1
-
-
-@wp.func
+@wp.func(inline=True)
 def inside_grid(inside: wp.array3d(dtype=wp.uint8), layer: int, x: int, y: int) -> int:
     """1 when grid position (x, y) of ``inside[layer]`` exists and is inside, else 0."""
     if x < 0 or x >= inside.shape[2] or y < 0 or y >= inside.shape[1]:
@@ -84,72 +81,68 @@ def inside_grid(inside: wp.array3d(dtype=wp.uint8), layer: int, x: int, y: int) 
     return 1
 
 
-@wp.func
-def in_layer_norm(inside: wp.array3d(dtype=wp.uint8), layer: int, p: int, r: int, fx: int, fy: int) -> int:
-    """Sum of the in-layer weights of source (p, r) over its inside targets."""
-    ahead = inside_scan(inside, layer, p + 1, r, fx, fy)
-    behind_below = inside_scan(inside, layer, p - 1, r + 1, fx, fy)
-    below = inside_scan(inside, layer, p, r + 1, fx, fy)
-    ahead_below = inside_scan(inside, layer, p + 1, r + 1, fx, fy)
-    return 7 * ahead + 3 * behind_below + 5 * below + ahead_below
+@wp.func(inline=True)
+def inside_scan(inside: wp.array3d(dtype=wp.uint8), layer: int, p: int, r: int, fx: int, fy: int) -> int:
+    """1 when scan position (p, r) of ``inside[layer]`` exists and is inside, else 0."""
+    if p < 0 or p >= inside.shape[2] or r < 0 or r >= inside.shape[1]:
+        return 0
+    return inside_grid(inside, layer, scan_flip(p, inside.shape[2], fx), scan_flip(r, inside.shape[1], fy))
 
 
-@wp.func
-def next_layer_norm(inside: wp.array3d(dtype=wp.uint8), layer: int, x: int, y: int) -> int:
-    """Sum of the next-layer weights of a source above (x, y) over its inside targets in ``layer``."""
-    return (4 * inside_grid(inside, layer, x, y) + inside_grid(inside, layer, x - 1, y)
-            + inside_grid(inside, layer, x + 1, y) + inside_grid(inside, layer, x, y - 1)
-            + inside_grid(inside, layer, x, y + 1))
+@wp.func(inline=True)
+def down_share(depth: int, left: int) -> int:
+    """Share of a voxel's error sent to the next layer, in units of 1/DOWN_UNIT, by its depth in the body
+    and the grid layers ``left`` above it (ramped at both ends)."""
+    return _DOWN_FULL * wp.min(wp.min(depth - 1, left), _RAMP) / _DOWN_NORM
 
 
-@wp.func
-def add_share(acc: vec8i, residual: wp.array4d(dtype=wp.int32), buffer: int, y: int, x: int,
-              numerator: int, denominator: int) -> vec8i:
-    """acc += residual[buffer, y, x] * numerator / denominator (truncating, per material)."""
-    for m in range(residual.shape[3]):
-        acc[m] = acc[m] + residual[buffer, y, x, m] * numerator / denominator
-    return acc
+@wp.func(inline=True)
+def give(incoming: wp.array3d(dtype=wp.int32), y: int, x: int, amount: vec8i, sent: vec8i, weight: int,
+         reciprocal: int, last: int, k: int) -> vec8i:
+    """Adds ``amount * weight / norm`` (``reciprocal`` = ONE / norm) to target (x, y), or what is left of
+    ``amount`` when ``last`` is 1; returns the running total sent."""
+    for m in range(k):
+        share = amount[m] - sent[m]
+        if last == 0:
+            share = int((wp.int64(amount[m]) * wp.int64(weight * reciprocal)) >> wp.int64(16))
+        wp.atomic_add(incoming, y, x, m, share)
+        sent[m] = sent[m] + share
+    return sent
 
 
-@wp.func
-def down_share(depth: int) -> int:
-    """Share of a source's error sent to the next layer, in units of 1/_UNIT, by its depth in the body."""
-    return _W_NEXT * wp.min(depth - 1, _RAMP)
+@wp.func(inline=True)
+def add_row_carry(carry: wp.array2d(dtype=wp.int32), y: int, amount: vec8i, k: int):
+    """Keeps error that has no target for the next layer's first inside voxel of row y."""
+    for m in range(k):
+        wp.atomic_add(carry, y, m, amount[m])
 
 
-@wp.func
-def pull_in_layer(acc: vec8i, inside: wp.array3d(dtype=wp.uint8), lz: int, depth: wp.array3d(dtype=wp.uint8),
-                  residual: wp.array4d(dtype=wp.int32), buffer: int, p: int, r: int, weight: int,
-                  fx: int, fy: int) -> vec8i:
-    """Adds the share that in-layer source (p, r), if processed and inside, sends with ``weight``."""
-    if inside_scan(inside, lz, p, r, fx, fy) == 0:
-        return acc
-    norm = in_layer_norm(inside, lz, p, r, fx, fy)
-    y = scan_flip(r, inside.shape[1], fy)
-    x = scan_flip(p, inside.shape[2], fx)
-    share = _UNIT - down_share(int(depth[buffer, y, x]))
-    return add_share(acc, residual, buffer, y, x, weight * share, norm * _UNIT)
+@wp.func(inline=True)
+def push_in_layer(incoming: wp.array3d(dtype=wp.int32), nx: int, ny: int, p: int, r: int, fx: int, fy: int,
+                  amount: vec8i, k: int, ahead: int, behind_below: int, below: int, ahead_below: int):
+    """Splits ``amount`` exactly over the inside Floyd–Steinberg targets of scan position (p, r) (flags of
+    the targets ahead, behind below, below and ahead below; at least one is 1)."""
+    reciprocal = _ONE / (7 * ahead + 3 * behind_below + 5 * below + ahead_below)
+    left = ahead + behind_below + below + ahead_below
+    sent = vec8i()
+    if ahead == 1:
+        left -= 1
+        sent = give(incoming, scan_flip(r, ny, fy), scan_flip(p + 1, nx, fx), amount, sent, 7, reciprocal,
+                    int(left == 0), k)
+    if behind_below == 1:
+        left -= 1
+        sent = give(incoming, scan_flip(r + 1, ny, fy), scan_flip(p - 1, nx, fx), amount, sent, 3, reciprocal,
+                    int(left == 0), k)
+    if below == 1:
+        left -= 1
+        sent = give(incoming, scan_flip(r + 1, ny, fy), scan_flip(p, nx, fx), amount, sent, 5, reciprocal,
+                    int(left == 0), k)
+    if ahead_below == 1:
+        sent = give(incoming, scan_flip(r + 1, ny, fy), scan_flip(p + 1, nx, fx), amount, sent, 1, reciprocal,
+                    1, k)
 
 
-@wp.func
-def pull_from_below(acc: vec8i, inside: wp.array3d(dtype=wp.uint8), lz: int,
-                    depth: wp.array3d(dtype=wp.uint8), residual: wp.array4d(dtype=wp.int32),
-                    buffer: int, z_prev: int, x: int, y: int, weight: int) -> vec8i:
-    """Adds the share that previous-layer voxel (x, y), if inside, sends up with ``weight``."""
-    if inside_grid(depth, buffer, x, y) == 0:
-        return acc
-    fx = z_prev & 1
-    fy = (z_prev >> 1) & 1
-    p = scan_flip(x, inside.shape[2], fx)
-    r = scan_flip(y, inside.shape[1], fy)
-    share = down_share(int(depth[buffer, y, x]))
-    if in_layer_norm(depth, buffer, p, r, fx, fy) == 0:
-        share = _UNIT
-    norm = next_layer_norm(inside, lz, x, y)
-    return add_share(acc, residual, buffer, y, x, weight * share, norm * _UNIT)
-
-
-@wp.func
+@wp.func(inline=True)
 def quantise_fractions(fractions: wp.array4d(dtype=wp.float32), lz: int, y: int, x: int) -> vec8i:
     """Fractions in Q16, adjusted on the largest component so they sum to exactly ONE."""
     q = vec8i()
@@ -165,14 +158,14 @@ def quantise_fractions(fractions: wp.array4d(dtype=wp.float32), lz: int, y: int,
     return q
 
 
-@wp.func
+@wp.func(inline=True)
 def decision_jitter(bits: wp.uint32, m: int, amplitude: int) -> int:
     """A seeded offset in [-amplitude, amplitude] (Q16) for material m's decision value."""
-    word = hash_stream(bits, m)
+    word = (bits ^ (wp.uint32(m) * HASH_GOLDEN)) * HASH_MUL_A
     return (int(word >> wp.uint32(17)) - 16384) * amplitude / 16384
 
 
-@wp.func
+@wp.func(inline=True)
 def choose_material(value: vec8i, requested: vec8i, k: int, bits: wp.uint32, jitter: int) -> int:
     """Index of the requested material with the largest jittered value, -1 if none is requested."""
     best = wp.int32(-1)
@@ -186,69 +179,183 @@ def choose_material(value: vec8i, requested: vec8i, k: int, bits: wp.uint32, jit
     return best
 
 
-@wp.func
+@wp.kernel(enable_backward=False)
+def push_down(inside: wp.array3d(dtype=wp.uint8), lz: int, down: wp.array3d(dtype=wp.int32),
+              incoming: wp.array3d(dtype=wp.int32), carry: wp.array2d(dtype=wp.int32),
+              depth: wp.array2d(dtype=wp.uint8)):
+    """The previous layer's voxel (x, y) splits its downward error over its inside targets in layer ``lz``
+    (centre 4, sides 1; none inside: the row carry); also updates the depth of (x, y) to layer ``lz``."""
+    y, x = wp.tid()
+    k = down.shape[2]
+    centre = inside_grid(inside, lz, x, y)
+    depth[y, x] = wp.uint8(centre * wp.min(int(depth[y, x]) + 1, _RAMP + 1))
+    amount = vec8i()
+    moving = wp.int32(0)
+    for m in range(k):
+        amount[m] = down[y, x, m]
+        moving = moving | amount[m]
+    if moving == 0:
+        return
+    west = inside_grid(inside, lz, x - 1, y)
+    east = inside_grid(inside, lz, x + 1, y)
+    south = inside_grid(inside, lz, x, y - 1)
+    north = inside_grid(inside, lz, x, y + 1)
+    left = centre + west + east + south + north
+    if left == 0:
+        add_row_carry(carry, y, amount, k)
+        return
+    reciprocal = _ONE / (4 * centre + west + east + south + north)
+    sent = vec8i()
+    if centre == 1:
+        left -= 1
+        sent = give(incoming, y, x, amount, sent, 4, reciprocal, int(left == 0), k)
+    if west == 1:
+        left -= 1
+        sent = give(incoming, y, x - 1, amount, sent, 1, reciprocal, int(left == 0), k)
+    if east == 1:
+        left -= 1
+        sent = give(incoming, y, x + 1, amount, sent, 1, reciprocal, int(left == 0), k)
+    if south == 1:
+        left -= 1
+        sent = give(incoming, y - 1, x, amount, sent, 1, reciprocal, int(left == 0), k)
+    if north == 1:
+        sent = give(incoming, y + 1, x, amount, sent, 1, reciprocal, 1, k)
+
+
+@wp.kernel(enable_backward=False)
+def count_inside_rows(inside: wp.array3d(dtype=wp.uint8), lz: int, counts: wp.array(dtype=wp.int32)):
+    """Inside voxels of each row of layer ``lz``."""
+    y = wp.tid()
+    n = wp.int32(0)
+    for x in range(inside.shape[2]):
+        if inside[lz, y, x] != wp.uint8(0):
+            n += 1
+    counts[y] = n
+
+
+@wp.kernel(enable_backward=False)
+def move_carries(counts: wp.array(dtype=wp.int32), carry: wp.array2d(dtype=wp.int32)):
+    """Carries of empty rows move on to the next non-empty row (after the last one: back to it); in an
+    empty layer they all wait in row 0."""
+    k = carry.shape[1]
+    pending = vec8i()
+    last = wp.int32(-1)
+    for y in range(carry.shape[0]):
+        for m in range(k):
+            pending[m] = pending[m] + carry[y, m]
+            carry[y, m] = 0
+        if counts[y] > 0:
+            for m in range(k):
+                carry[y, m] = pending[m]
+                pending[m] = 0
+            last = y
+    if last < 0:
+        last = 0
+    for m in range(k):
+        carry[last, m] = carry[last, m] + pending[m]
+
+
+@wp.func(inline=True)
+def floor_div(a: wp.int64, b: wp.int64) -> wp.int64:
+    """Floor of a / b for b > 0."""
+    q = a / b
+    if q * b > a:
+        q = q - wp.int64(1)
+    return q
+
+
+@wp.kernel(enable_backward=False)
+def spread_carries(inside: wp.array3d(dtype=wp.uint8), lz: int, counts: wp.array(dtype=wp.int32),
+                   carry: wp.array2d(dtype=wp.int32), incoming: wp.array3d(dtype=wp.int32)):
+    """Splits row y's carry exactly over the row's inside voxels (the n-th gets its rank's share)."""
+    y = wp.tid()
+    n = wp.int64(counts[y])
+    moving = wp.int32(0)
+    for m in range(carry.shape[1]):
+        moving = moving | carry[y, m]
+    if n == wp.int64(0) or moving == 0:
+        return
+    rank = wp.int64(0)
+    for x in range(inside.shape[2]):
+        if inside[lz, y, x] != wp.uint8(0):
+            for m in range(carry.shape[1]):
+                total = wp.int64(carry[y, m])
+                share = floor_div(total * (rank + wp.int64(1)), n) - floor_div(total * rank, n)
+                incoming[y, x, m] = incoming[y, x, m] + int(share)
+            rank += wp.int64(1)
+    for m in range(carry.shape[1]):
+        carry[y, m] = 0
+
+
+@wp.func(inline=True)
 def diffuse_voxel(fractions: wp.array4d(dtype=wp.float32), inside: wp.array3d(dtype=wp.uint8),
-                  depth: wp.array3d(dtype=wp.uint8), residual: wp.array4d(dtype=wp.int32),
-                  labels: wp.array3d(dtype=wp.uint8), lz: int, z: int, p: int, r: int,
+                  depth: wp.array2d(dtype=wp.uint8), incoming: wp.array3d(dtype=wp.int32),
+                  down: wp.array3d(dtype=wp.int32), carry: wp.array2d(dtype=wp.int32),
+                  labels: wp.array3d(dtype=wp.uint8), lz: int, z: int, left: int, p: int, r: int,
                   seed: wp.uint32, jitter: int):
-    """Processes scan position (p, r) of slab layer lz (global layer z): label and residual."""
+    """Processes scan position (p, r) of slab layer lz (global layer z): label, downward error, in-layer push."""
     fx = z & 1
     fy = (z >> 1) & 1
     y = scan_flip(r, inside.shape[1], fy)
     x = scan_flip(p, inside.shape[2], fx)
     k = fractions.shape[3]
-    cur = z & 1
-    below = 1 - cur
     if inside[lz, y, x] == wp.uint8(0):
-        depth[cur, y, x] = wp.uint8(0)
         for m in range(k):
-            residual[cur, y, x, m] = 0
+            down[y, x, m] = 0
         labels[lz, y, x] = wp.uint8(0)
         return
-    depth[cur, y, x] = wp.uint8(wp.min(int(depth[below, y, x]) + 1, _RAMP + 1))
-    acc = vec8i()
-    acc = pull_in_layer(acc, inside, lz, depth, residual, cur, p - 1, r, 7, fx, fy)
-    acc = pull_in_layer(acc, inside, lz, depth, residual, cur, p + 1, r - 1, 3, fx, fy)
-    acc = pull_in_layer(acc, inside, lz, depth, residual, cur, p, r - 1, 5, fx, fy)
-    acc = pull_in_layer(acc, inside, lz, depth, residual, cur, p - 1, r - 1, 1, fx, fy)
-    if z > 0:
-        acc = pull_from_below(acc, inside, lz, depth, residual, below, z - 1, x, y, 4)
-        acc = pull_from_below(acc, inside, lz, depth, residual, below, z - 1, x - 1, y, 1)
-        acc = pull_from_below(acc, inside, lz, depth, residual, below, z - 1, x + 1, y, 1)
-        acc = pull_from_below(acc, inside, lz, depth, residual, below, z - 1, x, y - 1, 1)
-        acc = pull_from_below(acc, inside, lz, depth, residual, below, z - 1, x, y + 1, 1)
     requested = quantise_fractions(fractions, lz, y, x)
-    value = requested + acc
+    value = requested
+    for m in range(k):
+        value[m] = value[m] + incoming[y, x, m]
     chosen = choose_material(value, requested, k, voxel_hash(seed, x, y, z), jitter)
+    share = down_share(int(depth[y, x]), left)
+    ahead = inside_scan(inside, lz, p + 1, r, fx, fy)
+    behind_below = inside_scan(inside, lz, p - 1, r + 1, fx, fy)
+    below = inside_scan(inside, lz, p, r + 1, fx, fy)
+    ahead_below = inside_scan(inside, lz, p + 1, r + 1, fx, fy)
+    spread = ahead + behind_below + below + ahead_below
+    if spread == 0 and left > 0:
+        share = _DOWN_UNIT
+    here = vec8i()
     for m in range(k):
         error = value[m]
         if m == chosen:
             error = error - _ONE
-        residual[cur, y, x, m] = wp.clamp(error, -_LIMIT, _LIMIT)
+        error = wp.clamp(error, -_LIMIT, _LIMIT)
+        down[y, x, m] = (error * share) >> 8
+        here[m] = error - down[y, x, m]
+    if spread > 0:
+        push_in_layer(incoming, inside.shape[2], inside.shape[1], p, r, fx, fy, here, k, ahead, behind_below, below,
+                      ahead_below)
+    elif left == 0:
+        add_row_carry(carry, y, here, k)
     labels[lz, y, x] = wp.uint8(chosen + 1)
 
 
 @wp.kernel(enable_backward=False)
-def diffuse_slab_sequential(fractions: wp.array4d(dtype=wp.float32), inside: wp.array3d(dtype=wp.uint8),
-                            depth: wp.array3d(dtype=wp.uint8), residual: wp.array4d(dtype=wp.int32),
-                            labels: wp.array3d(dtype=wp.uint8), z0: int, seed: wp.uint32, jitter: int):
-    """Whole slab in scan order on one thread (the CPU schedule)."""
-    for lz in range(inside.shape[0]):
-        for r in range(inside.shape[1]):
-            for p in range(inside.shape[2]):
-                diffuse_voxel(fractions, inside, depth, residual, labels, lz, z0 + lz, p, r, seed, jitter)
+def diffuse_layer_sequential(fractions: wp.array4d(dtype=wp.float32), inside: wp.array3d(dtype=wp.uint8),
+                             depth: wp.array2d(dtype=wp.uint8), incoming: wp.array3d(dtype=wp.int32),
+                             down: wp.array3d(dtype=wp.int32), carry: wp.array2d(dtype=wp.int32),
+                             labels: wp.array3d(dtype=wp.uint8), lz: int, z: int, left: int,
+                             seed: wp.uint32, jitter: int):
+    """A whole layer in scan order on one thread (the CPU schedule)."""
+    for r in range(inside.shape[1]):
+        for p in range(inside.shape[2]):
+            diffuse_voxel(fractions, inside, depth, incoming, down, carry, labels, lz, z, left, p, r, seed, jitter)
 
 
 @wp.kernel(enable_backward=False)
 def diffuse_wavefront_step(fractions: wp.array4d(dtype=wp.float32), inside: wp.array3d(dtype=wp.uint8),
-                           depth: wp.array3d(dtype=wp.uint8), residual: wp.array4d(dtype=wp.int32),
-                           labels: wp.array3d(dtype=wp.uint8), lz: int, z: int, step: int,
+                           depth: wp.array2d(dtype=wp.uint8), incoming: wp.array3d(dtype=wp.int32),
+                           down: wp.array3d(dtype=wp.int32), carry: wp.array2d(dtype=wp.int32),
+                           labels: wp.array3d(dtype=wp.uint8), lz: int, z: int, left: int, step: int,
                            seed: wp.uint32, jitter: int):
     """One wavefront of a layer: row r processes scan position step - 2 r (the GPU schedule)."""
     r = wp.tid()
     p = step - 2 * r
     if p >= 0 and p < inside.shape[2]:
-        diffuse_voxel(fractions, inside, depth, residual, labels, lz, z, p, r, seed, jitter)
+        diffuse_voxel(fractions, inside, depth, incoming, down, carry, labels, lz, z, left, p, r, seed, jitter)
 
 
 class ErrorDiffusionAllocator(Allocator):
@@ -273,28 +380,19 @@ class ErrorDiffusionAllocator(Allocator):
             schedule = "wavefront" if self.device.is_cuda else "sequential"
         self.schedule = schedule
         _, ny, nx = self.grid_shape
-        self._residual = wp.zeros((2, ny, nx, self.n_materials), dtype=wp.int32, device=self.device)
-        self._depth = wp.zeros((2, ny, nx), dtype=wp.uint8, device=self.device)
+        k, device = self.n_materials, self.device
+        self._down = wp.zeros((ny, nx, k), dtype=wp.int32, device=device)
+        self._incoming = wp.zeros((ny, nx, k), dtype=wp.int32, device=device)
+        self._depth = wp.zeros((ny, nx), dtype=wp.uint8, device=device)
+        self._carry = wp.zeros((ny, k), dtype=wp.int32, device=device)
+        self._rows = wp.zeros(ny, dtype=wp.int32, device=device)
         self.next_z0 = 0
 
     def reset(self) -> None:
         """Forgets the carried error, so the next slab must start at z0 = 0 again."""
-        self._residual.zero_()
-        self._depth.zero_()
+        for state in (self._down, self._depth, self._carry):
+            state.zero_()
         self.next_z0 = 0
-
-    def export_carry(self) -> dict[str, np.ndarray]:
-        """The state carried into the next layer (residuals and depths of the last two layers, next z0)."""
-        return {"residual": self._residual.numpy(), "depth": self._depth.numpy(), "next_z0": np.int64(self.next_z0)}
-
-    def import_carry(self, carry: dict[str, np.ndarray]) -> None:
-        """Continue from :meth:`export_carry` of an allocator that labelled the layers below (another process)."""
-        if tuple(carry["residual"].shape) != tuple(self._residual.shape):
-            raise PlanError(f"error-diffusion carry {carry['residual'].shape} does not match "
-                            f"{tuple(self._residual.shape)}", self.where, "pass the carry of the same grid")
-        self._residual.assign(np.ascontiguousarray(carry["residual"], np.int32))
-        self._depth.assign(np.ascontiguousarray(carry["depth"], np.uint8))
-        self.next_z0 = int(carry["next_z0"])
 
     def _label(self, slab: Slab, labels: wp.array) -> None:
         if slab.z0 == 0:
@@ -302,25 +400,32 @@ class ErrorDiffusionAllocator(Allocator):
         if slab.z0 != self.next_z0:
             raise PlanError(f"error diffusion expected the slab at z0={self.next_z0}, got z0={slab.z0}",
                             self.where, "feed slabs in increasing z without gaps, or restart at z0=0")
-        arrays = [slab.fractions, slab.inside, self._depth, self._residual, labels]
-        if self.schedule == "sequential":
-            wp.launch(diffuse_slab_sequential, dim=1, device=self.device,
-                      inputs=[*arrays, slab.z0, wp.uint32(self.seed), self.jitter_q16])
-        else:
-            self._launch_wavefronts(slab, arrays)
+        for lz in range(slab.shape[0]):
+            self._layer(slab, labels, lz)
         self.next_z0 = slab.z0 + slab.shape[0]
 
-    def _launch_wavefronts(self, slab: Slab, arrays: list) -> None:
-        """Launches the lag-2 wavefronts of every layer of the slab, layer after layer."""
-        nz, ny, nx = slab.shape
+    def _layer(self, slab: Slab, labels: wp.array, lz: int) -> None:
+        """Brings the previous layer's error into layer ``lz`` of the slab, then scans it."""
+        _, ny, nx = slab.shape
+        z, device = slab.z0 + lz, self.device
+        self._incoming.zero_()
+        wp.launch(push_down, dim=(ny, nx), device=device,
+                  inputs=[slab.inside, lz, self._down, self._incoming, self._carry, self._depth])
+        wp.launch(count_inside_rows, dim=ny, device=device, inputs=[slab.inside, lz, self._rows])
+        wp.launch(move_carries, dim=1, device=device, inputs=[self._rows, self._carry])
+        wp.launch(spread_carries, dim=ny, device=device,
+                  inputs=[slab.inside, lz, self._rows, self._carry, self._incoming])
+        arrays = [slab.fractions, slab.inside, self._depth, self._incoming, self._down, self._carry, labels,
+                  lz, z, self.grid_shape[0] - 1 - z]
         seed = wp.uint32(self.seed)
-        for lz in range(nz):
-            for step in range(nx + 2 * (ny - 1)):
-                wp.launch(diffuse_wavefront_step, dim=ny, device=self.device,
-                          inputs=[*arrays, lz, slab.z0 + lz, step, seed, self.jitter_q16])
+        if self.schedule == "sequential":
+            wp.launch(diffuse_layer_sequential, dim=1, device=device, inputs=[*arrays, seed, self.jitter_q16])
+            return
+        for step in range(nx + 2 * (ny - 1)):
+            wp.launch(diffuse_wavefront_step, dim=ny, device=device, inputs=[*arrays, step, seed, self.jitter_q16])
 
 
 def carried_state_bytes(grid_shape: tuple[int, int, int], n_materials: int) -> int:
-    """Device memory of the carried state besides the slab (two layers of residuals and masks)."""
+    """Device memory of the state besides the slab (downward and incoming error, depth, row carries)."""
     _, ny, nx = grid_shape
-    return int(np.int64(2) * ny * nx * (4 * n_materials + 1))
+    return int(np.int64(ny) * nx * (8 * n_materials + 1) + ny * (4 * n_materials + 4))

@@ -249,3 +249,33 @@ def test_fidelity_report_is_identical_on_cuda_and_cpu():
     on_cpu = feed(FidelityAccumulator(names, shape), labels, requested, inside, [5, 14])
     on_cuda = feed(FidelityAccumulator(names, shape, device="cuda:0"), labels, requested, inside, [5, 14])
     assert json.dumps(on_cpu) == json.dumps(on_cuda)
+
+
+def test_error_diffusion_realises_the_requested_fraction_on_a_thin_slab(tmp_path):
+    """Error reaching a thin part's surfaces stays in the body: a 1 mm slab of the Shore bar's fractions
+    realises the requested overall fraction (issue: it was 1.2 % low)."""
+    import wfab as wf
+
+    soft, rigid = wf.fractions(agilus30=1.0, vero=0.0), wf.fractions(agilus30=0.65, vero=0.35)
+    slab = wf.box((10.0, 3.0, 1.0)).with_attribute("volume_fractions", wf.linear(soft, rigid, (-4, 0, 0), (4, 0, 0)))
+    manifest = wf.compile(slab, "inkjet", tmp_path / "out", dither="error-diffusion", gcvf=False,
+                          voxel=(25.4 / 300, 25.4 / 150, 0.027))
+    for entry in manifest.data["fidelity"]["materials"].values():
+        assert abs(entry["realised_fraction"] - entry["requested_fraction"]) < 5e-4
+
+
+@pytest.mark.gpu
+@pytest.mark.skipif(not wp.is_cuda_available(), reason="needs a CUDA device")
+def test_error_diffusion_labels_are_identical_on_cuda_and_cpu():
+    from wfab.kernels.allocate import make_allocator
+
+    shape = (11, 17, 23)
+    rng = np.random.default_rng(8)
+    fractions = rng.dirichlet((1, 1, 1), shape).astype(np.float32)
+    inside = (rng.random(shape) < 0.8).astype(np.uint8)
+    labels = []
+    for device, slab in (("cpu", 4), ("cuda:0", 3)):
+        alloc = make_allocator("error-diffusion", shape, 3, seed=3, device=device)
+        labels.append(np.concatenate([alloc.allocate(fractions[z:z + slab], inside[z:z + slab], z)
+                                      for z in range(0, shape[0], slab)]))
+    np.testing.assert_array_equal(labels[0], labels[1])

@@ -18,7 +18,6 @@ from wfab.kernels.allocate import (
     voxel_uniform,
     voxel_uniform_numpy,
 )
-from wfab.kernels.allocate.hashing import mix32_numpy
 from wfab.kernels.allocate.void_and_cluster import blue_noise_ranks, generate_ranks
 
 wp.config.quiet = True
@@ -273,8 +272,7 @@ def _trunc_div(a: int, b: int) -> int:
 
 
 def _jitter(bits: int, m: int, amplitude: int) -> int:
-    with np.errstate(over="ignore"):
-        word = int(mix32_numpy(np.uint32(bits) + np.uint32(m) * np.uint32(0x9E3779B9) + np.uint32(1)))
+    word = ((bits ^ (m * 0x9E3779B9)) * int(ed.HASH_MUL_A)) & 0xFFFFFFFF
     return _trunc_div(((word >> 17) - 16384) * amplitude, 16384)
 
 
@@ -285,51 +283,83 @@ def _quantise(row: np.ndarray) -> list[int]:
     return q
 
 
+def _split(amount: np.ndarray, targets: list, incoming: np.ndarray) -> None:
+    """Exact split over weighted targets: Q16-reciprocal shares, the last target gets the rest."""
+    reciprocal, sent = ed.ONE // sum(w for _, w in targets), np.zeros_like(amount)
+    for index, ((x, y), w) in enumerate(targets):
+        share = amount - sent if index == len(targets) - 1 else (amount * (w * reciprocal)) >> 16
+        incoming[y, x] += share
+        sent += share
+
+
+def _place_carries(carry: np.ndarray, mask: np.ndarray, incoming: np.ndarray) -> None:
+    """Carries of empty rows move to the next non-empty row, then each splits over its row's voxels."""
+    counts, pending, last = mask.sum(1), np.zeros(carry.shape[1], np.int64), -1
+    for y in range(len(carry)):
+        pending, carry[y] = pending + carry[y], 0
+        if counts[y]:
+            carry[y], pending, last = pending, 0, y
+    carry[max(last, 0)] += pending
+    for y in np.flatnonzero(counts):
+        xs = np.flatnonzero(mask[y])
+        for rank, x in enumerate(xs):
+            incoming[y, x] += (carry[y] * (rank + 1)) // len(xs) - (carry[y] * rank) // len(xs)
+        carry[y] = 0
+
+
+def _push_down(down, mask, carry, incoming) -> None:
+    ny, nx = mask.shape
+    up = ((0, 0, 4), (-1, 0, 1), (1, 0, 1), (0, -1, 1), (0, 1, 1))
+    for y, x in zip(*np.nonzero(down.any(-1)), strict=True):
+        targets = [((x + dx, y + dy), w) for dx, dy, w in up
+                   if 0 <= x + dx < nx and 0 <= y + dy < ny and mask[y + dy, x + dx]]
+        if targets:
+            _split(down[y, x].copy(), targets, incoming)
+        else:
+            carry[y] += down[y, x]
+
+
+def _voxel(state, z, p, r, left):
+    """One voxel of the reference scan: label, downward error, in-layer split."""
+    fractions, mask, seed, jitter, incoming, down, depth, carry = state
+    ny, nx, k = incoming.shape
+    grid = lambda p, r: (nx - 1 - p if z & 1 else p, ny - 1 - r if (z >> 1) & 1 else r)  # noqa: E731
+    x, y = grid(p, r)
+    q = _quantise(fractions[y, x])
+    value = np.array(q, np.int64) + incoming[y, x]
+    bits = int(voxel_hash_numpy(seed, np.array([x]), y, z)[0])
+    score = [value[m] + _jitter(bits, m, jitter) if q[m] > 0 else None for m in range(k)]
+    chosen = max((m for m in range(k) if score[m] is not None), key=lambda m: (score[m], -m))
+    error = np.clip(value - ed.ONE * (np.arange(k) == chosen), -8 * ed.ONE, 8 * ed.ONE)
+    targets = [(grid(p + dp, r + dr), w) for dp, dr, w in ((1, 0, 7), (-1, 1, 3), (0, 1, 5), (1, 1, 1))
+               if 0 <= p + dp < nx and 0 <= r + dr < ny and mask[grid(p + dp, r + dr)[::-1]]]
+    share = 8 * 256 * min(depth[y, x] - 1, left, ed.RAMP_LAYERS) // (24 * ed.RAMP_LAYERS)
+    share = 256 if not targets and left > 0 else share
+    down[y, x] = (error * share) >> 8
+    if targets:
+        _split(error - down[y, x], targets, incoming)
+    elif left == 0:
+        carry[y] += error - down[y, x]
+    return chosen + 1
+
+
 def reference_error_diffusion(fractions, inside, seed, jitter):
     """Sequential push-form error diffusion with the documented weights (slow, small grids only)."""
     nz, ny, nx, k = fractions.shape
     labels = np.zeros((nz, ny, nx), np.uint8)
-    depth = np.zeros((nz + 1, ny, nx), int)
-    incoming = np.zeros((nz + 1, ny, nx, k), np.int64)
-    in_layer = ((1, 0, 7), (-1, 1, 3), (0, 1, 5), (1, 1, 1))  # (dp, dr, weight) in scan coordinates
-    up = ((0, 0, 4), (-1, 0, 1), (1, 0, 1), (0, -1, 1), (0, 1, 1))
+    down, carry, depth = np.zeros((ny, nx, k), np.int64), np.zeros((ny, k), np.int64), np.zeros((ny, nx), int)
     for z in range(nz):
-        fx, fy = z & 1, (z >> 1) & 1
-        grid = lambda p, r, fx=fx, fy=fy: (nx - 1 - p if fx else p, ny - 1 - r if fy else r)  # noqa: E731
-        ins = lambda zz, x, y: 0 <= x < nx and 0 <= y < ny and zz < nz and inside[zz, y, x] == 1  # noqa: E731
+        incoming = np.zeros((ny, nx, k), np.int64)
+        depth = np.where(inside[z] == 1, np.minimum(depth + 1, ed.RAMP_LAYERS + 1), 0)
+        _push_down(down, inside[z], carry, incoming)
+        _place_carries(carry, inside[z], incoming)
+        down[:] = 0
+        state = (fractions[z], inside[z], seed, jitter, incoming, down, depth, carry)
         for r in range(ny):
             for p in range(nx):
-                x, y = grid(p, r)
-                if not inside[z, y, x]:
-                    continue
-                depth[z + 1, y, x] = min(depth[z, y, x] + 1, ed.RAMP_LAYERS + 1)
-                q = _quantise(fractions[z, y, x])
-                value = [q[m] + int(incoming[z, y, x, m]) for m in range(k)]
-                bits = int(voxel_hash_numpy(seed, np.array([x]), y, z)[0])
-                score = [value[m] + _jitter(bits, m, jitter) if q[m] > 0 else None for m in range(k)]
-                chosen = max((m for m in range(k) if score[m] is not None), key=lambda m: (score[m], -m))
-                labels[z, y, x] = chosen + 1
-                error = [
-                    max(min(value[m] - ed.ONE * (m == chosen), 8 * ed.ONE), -8 * ed.ONE) for m in range(k)
-                ]
-                targets = [
-                    (grid(p + dp, r + dr), w)
-                    for dp, dr, w in in_layer
-                    if 0 <= p + dp < nx and 0 <= r + dr < ny
-                ]
-                targets = [((tx, ty), w) for (tx, ty), w in targets if ins(z, tx, ty)]
-                s_in = sum(w for _, w in targets)
-                down = ed.W_NEXT_LAYER * min(depth[z + 1, y, x] - 1, ed.RAMP_LAYERS) if s_in else ed._W_UNIT
-                for (tx, ty), w in targets:
-                    for m in range(k):
-                        incoming[z, ty, tx, m] += _trunc_div(
-                            error[m] * w * (ed._W_UNIT - down), s_in * ed._W_UNIT
-                        )
-                ups = [((x + dx, y + dy), w) for dx, dy, w in up if ins(z + 1, x + dx, y + dy)]
-                s_up = sum(w for _, w in ups)
-                for (tx, ty), w in ups:
-                    for m in range(k):
-                        incoming[z + 1, ty, tx, m] += _trunc_div(error[m] * w * down, s_up * ed._W_UNIT)
+                x, y = (nx - 1 - p if z & 1 else p, ny - 1 - r if (z >> 1) & 1 else r)
+                if inside[z, y, x]:
+                    labels[z, y, x] = _voxel(state, z, p, r, nz - 1 - z)
     return labels
 
 
@@ -353,6 +383,25 @@ def test_error_diffusion_conserves_material_inside_a_sphere():
     labels = allocator("error-diffusion", shape, 2).allocate(fractions, inside, 0)
     realised = (labels == 1).sum() / inside.sum()
     assert abs(realised - 0.3) < 0.01
+
+
+@pytest.mark.parametrize("layers", [37, 4])
+def test_error_diffusion_keeps_boundary_error_in_thin_slabs(layers):
+    """Error reaching the top keeps inside the body: a thin slab realises what it requested (to a voxel)."""
+    shape = (layers, 24, 40)
+    fractions, inside = uniform_block(shape, (0.16, 0.84))
+    labels = run_slabs("error-diffusion", fractions, inside, 3)
+    assert abs(int((labels == 1).sum()) - 0.16 * inside.sum()) <= 1
+
+
+def test_error_diffusion_keeps_error_under_a_top_surface_inside_the_grid():
+    """A step (a tall and a short block): error under the short block's top is carried, not dropped."""
+    shape = (20, 16, 32)
+    inside = np.ones(shape, np.uint8)
+    inside[10:, :, 16:] = 0
+    fractions, _ = uniform_block(shape, (0.3, 0.7))
+    labels = run_slabs("error-diffusion", fractions, inside, 4)
+    assert abs(int((labels == 1).sum()) - 0.3 * inside.sum()) <= 1
 
 
 # --- blue-noise tile ----------------------------------------------------------------------------
