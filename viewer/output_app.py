@@ -82,7 +82,7 @@ class StackApp(WebApp):
         lo = np.asarray(self.stack.origin)
         hi = lo + np.asarray(self.stack.shape) * np.asarray(self.stack.voxel)
         self.plotter.show_bounds(bounds=(lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]), xtitle="x (mm)",
-                                 ytitle="y (mm)", ztitle="z (mm)", location="outer", font_size=10, color="white")
+                                 ytitle="y (mm)", ztitle="z (mm)", location="outer", font_size=10, color="#c8c8c8")
         self.push()
 
     def _panel(self) -> None:
@@ -127,6 +127,13 @@ def toolpath_mesh(toolpath: Toolpath, upto: int, only: bool = False):
     return mesh
 
 
+def file_range(values: np.ndarray) -> tuple[float, float]:
+    """The colour range of a per-segment quantity over the whole file (so layers compare), NaN ignored."""
+    finite = values[np.isfinite(values)]
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    return (lo, hi) if hi > lo else (lo - 1.0, hi + 1.0)
+
+
 class ToolpathApp(WebApp):
     """The G-code viewer: layer scrubber, colour by feature type / temperature / flow / width."""
 
@@ -158,10 +165,11 @@ class ToolpathApp(WebApp):
         mesh = toolpath_mesh(toolpath, k, bool(state.only_layer))
         if mesh.n_cells and state.colour_by in COLOUR_BY:
             name, title = COLOUR_BY[state.colour_by]
-            self.plotter.add_mesh(mesh, scalars=name, cmap="plasma", line_width=3, nan_color="grey",
-                                  scalar_bar_args={**BAR, "title": title}, lighting=False)
+            self.plotter.add_mesh(mesh, scalars=name, cmap="plasma", line_width=5, nan_color="grey",
+                                  clim=file_range(getattr(toolpath, name)), scalar_bar_args={**BAR, "title": title},
+                                  lighting=False)
         elif mesh.n_cells:
-            self.plotter.add_mesh(mesh, scalars="feature_rgb", rgb=True, line_width=3, lighting=False)
+            self.plotter.add_mesh(mesh, scalars="feature_rgb", rgb=True, line_width=5, lighting=False)
         ends = np.vstack([toolpath.start, toolpath.end])
         lo, hi = ends.min(axis=0), ends.max(axis=0)
         self.plotter.show_bounds(bounds=(lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]), xtitle="x (mm)",

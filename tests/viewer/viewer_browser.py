@@ -117,7 +117,9 @@ def wait_for_picture(page, predicate, timeout: float = 30.0) -> np.ndarray:
         if predicate(now):
             return now
         if time.monotonic() > deadline:
-            raise AssertionError("the view never showed the expected picture")
+            saved = os.path.join(tempfile.gettempdir(), f"wfab-view-failed-{os.getpid()}.png")
+            Image.fromarray(now.astype(np.uint8)).save(saved)
+            raise AssertionError(f"the view never showed the expected picture (last one: {saved})")
         time.sleep(0.3)
 
 
