@@ -151,6 +151,7 @@ class SlicerRun:
         if self.out.exists():
             raise OutputError("the output appeared while compiling; wfab will not replace it", str(self.out),
                               "remove it or choose another path")
+        self.out.parent.mkdir(exist_ok=True)
         self._timed("write_s", lambda: write_package(self.out, self._members(project, data)))
         self.progress("write", 1.0)
         self.timings["total_s"] = time.perf_counter() - started

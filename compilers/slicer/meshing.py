@@ -1,12 +1,14 @@
 """Region meshes: one closed, watertight, outward-oriented triangle mesh per region, tiling the body.
 
-Bins of a scalar field: each region's indicator is ``max(body_sdf, bin_distance)`` with
-``bin_distance = max(e_r - v, v - e_{r+1}) / g`` (``g`` the field's typical change per mm), negative exactly
-where the body and the bin overlap; marching cubes (scikit-image's Lewiner implementation) at level 0, over
-the region's bounding box padded with positive values, gives a closed surface, and neighbouring bins cross
-zero at the same interpolated point between voxel centres, so they share their interface. Values are first
-extended one voxel beyond the body, so at the body's surface every region sees the body's own SDF and
-region surfaces meet the body surface.
+Bins of a scalar field ``v`` with inner edges ``e_1 < ... < e_{N-1}``:
+
+- the body ``B`` is marching cubes (scikit-image's Lewiner implementation) of the body SDF at level 0;
+- each level set ``L_k = {v < e_k}`` is marching cubes of ``v - e_k`` (values first extended a voxel
+  beyond the body, so the level sets cross the body's surface cleanly);
+- with ``U_k = L_1 ∪ ... ∪ L_k`` (nested by construction), region ``r`` is ``(B ∩ U_{r+1}) − U_r``
+  (``U_0`` empty, ``U_N`` everything), computed with exact mesh booleans (manifold3d).
+So regions tile the body exactly (their volumes sum to the body mesh's volume to rounding), meet it on its
+own surface, and share their interfaces.
 
 Label partitions (colour halftones, where many labels meet in one cell) use the voxel faces instead
 (:mod:`wfab.compilers.slicer.cuberille`): exact tiling, voxel-stepped surfaces. Coordinates are mm in the
@@ -39,7 +41,12 @@ class RegionMesh:
     @property
     def volume(self) -> float:
         """Enclosed volume in mm³ (divergence theorem; positive for an outward-oriented closed mesh)."""
-        return signed_volume(self.vertices, self.faces)
+        return signed_volume(self.vertices, self.faces) if len(self.faces) else 0.0
+
+
+def _missing(what: str, error: ImportError) -> MissingDependencyError:
+    return MissingDependencyError(f"region meshes need {what}", "wfab.compilers.slicer",
+                                  'pip install "wfab[slicer]"')
 
 
 def marching_cubes():
@@ -47,36 +54,27 @@ def marching_cubes():
     try:
         from skimage.measure import marching_cubes as run
     except ImportError as error:
-        raise MissingDependencyError("region meshes need scikit-image", "wfab.compilers.slicer",
-                                     'pip install "wfab[slicer]"') from error
+        raise _missing("scikit-image", error) from error
     return run
 
 
-def extend_outward(volume: RegionVolume) -> tuple[np.ndarray, np.ndarray | None]:
-    """Labels (and values) copied one voxel beyond the body from inside neighbours."""
-    inside = volume.labels > 0
+def manifold_module():
+    """The ``manifold3d`` module (exact mesh booleans; named extra when missing)."""
+    try:
+        import manifold3d
+    except ImportError as error:
+        raise _missing("manifold3d", error) from error
+    return manifold3d
+
+
+def extend_values(values: np.ndarray, inside: np.ndarray) -> np.ndarray:
+    """``values`` copied into the voxel shell around the body (mean of inside neighbours); far outside +inf."""
     shell = ndimage.binary_dilation(inside, np.ones((3, 3, 3), bool)) & ~inside
-    labels = volume.labels.copy()
-    labels[shell] = ndimage.grey_dilation(volume.labels, size=(3, 3, 3))[shell]
-    if volume.values is None:
-        return labels, None
     weight = ndimage.uniform_filter(inside.astype(np.float32), 3, mode="constant")
-    total = ndimage.uniform_filter(np.where(inside, volume.values, 0).astype(np.float32), 3, mode="constant")
-    values = volume.values.copy()
-    values[shell] = total[shell] / np.maximum(weight[shell], 1e-12)
-    return labels, values
-
-
-def field_scale(values: np.ndarray, inside: np.ndarray, voxel: tuple[float, float, float]) -> float:
-    """The field's typical change per mm inside the body (median of the nonzero neighbour differences)."""
-    steps = []
-    for axis in range(3):
-        both = inside & np.roll(inside, -1, axis)
-        both.swapaxes(0, axis)[-1] = False
-        diff = np.abs(np.roll(values, -1, axis) - values)[both] / voxel[2 - axis]
-        steps.append(diff[diff > 0])
-    nonzero = np.concatenate(steps)
-    return float(np.median(nonzero)) if nonzero.size else 1.0
+    total = ndimage.uniform_filter(np.where(inside, values, 0).astype(np.float32), 3, mode="constant")
+    extended = np.where(inside, values, np.inf).astype(np.float32)
+    extended[shell] = total[shell] / np.maximum(weight[shell], 1e-12)
+    return extended
 
 
 class RegionMesher:
@@ -84,48 +82,50 @@ class RegionMesher:
 
     def __init__(self, volume: RegionVolume):
         self.volume = volume
-        self.labels, self.values = extend_outward(volume)
-        self.half = 0.5 * min(volume.grid.voxel)
-        self.scale = 1.0
-        if not self.labelled:
-            self.scale = field_scale(volume.values, volume.labels > 0, volume.grid.voxel)
+        self._regions: dict[int, RegionMesh] | None = None
 
     @property
     def labelled(self) -> bool:
         """Regions are a label partition (colour halftone) rather than bins of a continuous field."""
-        return self.values is None or self.volume.edges is None
-
-    def bin_distance(self, index: int, box: tuple[slice, ...]) -> np.ndarray:
-        """The region's bin distance (mm-like units) over ``box``, negative inside the bin."""
-        region = next(r for r in self.volume.regions if r.index == index)
-        values = self.values[box]
-        distance = np.full(values.shape, -np.inf, np.float32)
-        if np.isfinite(region.low):
-            distance = np.maximum(distance, (region.low - values) / self.scale)
-        if np.isfinite(region.high):
-            distance = np.maximum(distance, (values - region.high) / self.scale)
-        # Voxels outside the extended body carry no value: they are outside every region.
-        return np.where(self.labels[box] > 0, distance, self.half).astype(np.float32)
+        return self.volume.values is None or self.volume.edges is None
 
     def region_mesh(self, index: int) -> RegionMesh:
         """The closed mesh of region ``index``."""
         if self.labelled:
             return self._voxel_mesh(index, self.volume.labels == index + 1)
-        box = _bounding_box(self.labels == index + 1)
-        indicator = np.maximum(self.volume.sdf[box], self.bin_distance(index, box))
-        return RegionMesh(index, *surface(indicator, self._centre_origin(box), self.volume.grid.voxel))
+        if self._regions is None:
+            self._regions = self._boolean_regions()
+        return self._regions[index]
 
     def body_mesh(self) -> RegionMesh:
         """The body's own closed mesh: the SDF's zero level set, or its voxels for a label partition."""
         if self.labelled:
             return self._voxel_mesh(-1, self.volume.labels > 0)
-        box = _bounding_box(self.labels > 0)
-        return RegionMesh(-1, *surface(self.volume.sdf[box], self._centre_origin(box), self.volume.grid.voxel))
+        return RegionMesh(-1, *self._surface(self.volume.sdf))
 
-    def _centre_origin(self, box: tuple[slice, ...]) -> list[float]:
-        """World position (mm) of the centre of voxel ``box`` start."""
+    def _surface(self, field: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         grid = self.volume.grid
-        return [grid.origin[a] + (box[2 - a].start + 0.5) * grid.voxel[a] for a in range(3)]
+        origin = [grid.origin[a] + 0.5 * grid.voxel[a] for a in range(3)]
+        return surface(field, origin, grid.voxel)
+
+    def _boolean_regions(self) -> dict[int, RegionMesh]:
+        """Every bin's mesh as ``(B ∩ U_{r+1}) − U_r`` (see the module docstring)."""
+        m3 = manifold_module()
+        body = _to_manifold(m3, *self._surface(self.volume.sdf))
+        values = extend_values(self.volume.values, self.volume.labels > 0)
+        below = None
+        meshes = {}
+        for region in self.volume.regions:
+            part = body
+            if np.isfinite(region.high):
+                level = _to_manifold(m3, *self._surface(values - np.float32(region.high)))
+                upper = level if below is None else below + level
+                part = body ^ upper
+            if below is not None:
+                part = part - below
+            below = upper if np.isfinite(region.high) else below
+            meshes[region.index] = RegionMesh(region.index, *_from_manifold(part))
+        return meshes
 
     def _voxel_mesh(self, index: int, mask: np.ndarray) -> RegionMesh:
         """The manifold voxel-boundary mesh of ``mask`` (exact tiling of a label partition)."""
@@ -134,6 +134,17 @@ class RegionMesher:
         grid = self.volume.grid
         origin = [grid.origin[a] + (box[2 - a].start - 1) * grid.voxel[a] for a in range(3)]
         return RegionMesh(index, *cuberille(padded, origin, grid.voxel))
+
+
+def _to_manifold(m3, vertices: np.ndarray, faces: np.ndarray):
+    mesh = m3.Mesh(vert_properties=np.ascontiguousarray(vertices, np.float32),
+                   tri_verts=np.ascontiguousarray(faces, np.uint32))
+    return m3.Manifold(mesh)
+
+
+def _from_manifold(part) -> tuple[np.ndarray, np.ndarray]:
+    mesh = part.to_mesh()
+    return np.asarray(mesh.vert_properties)[:, :3].astype(np.float64), np.asarray(mesh.tri_verts, np.int64)
 
 
 def _bounding_box(mask: np.ndarray) -> tuple[slice, ...]:
@@ -157,7 +168,8 @@ def surface(indicator: np.ndarray, origin, voxel) -> tuple[np.ndarray, np.ndarra
     Returns:
         ``(vertices (V, 3) float64 mm, faces (F, 3) int64)``.
     """
-    padded = np.pad(indicator, PAD, constant_values=float(max(voxel)))
+    big = float(max(voxel))
+    padded = np.pad(np.minimum(indicator, 1e6 * big), PAD, constant_values=big)
     padded[padded == 0.0] = 1e-6 * min(voxel)  # no vertex exactly on a sample: no zero-area triangles
     verts, faces, _normals, _values = marching_cubes()(padded, 0.0, spacing=tuple(voxel[::-1]),
                                                        allow_degenerate=True)

@@ -90,7 +90,7 @@ def test_region_meshes_are_closed_and_tile_the_body(design, per_region):
             assert checked.volume == pytest.approx(region.voxels * volume.voxel_volume, rel=per_region)
         total += checked.volume
     assert body.is_watertight
-    assert total == pytest.approx(body.volume, rel=0.01)
+    assert total == pytest.approx(body.volume, rel=1e-5)  # exact booleans: the regions tile the body
 
 
 def _arrays(mesh):
