@@ -19,7 +19,8 @@ from viewer_browser import (
     set_range,
     wait_for_picture,
 )
-\nfrom wfab.cli import main
+
+from wfab.cli import main
 
 TWO_LAYERS = """import wfab as wf
 lower = wf.box((30, 12, 2)).translate((0, 0, -1)).with_attribute("volume_fractions", wf.fractions(vero=1.0))
