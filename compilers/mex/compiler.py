@@ -20,12 +20,14 @@ import numpy as np
 import wfab as wf
 from wfab.compilers.contract import Compiler, Manifest, Progress, no_progress, register_compiler
 from wfab.compilers.staging import staged_output
+from wfab.errors import PlanError
+from wfab.geometry import root_node
 
 from .gcode import GcodeWriter
 from .layers import LayerFrame, planar_sdf
 from .ordering import order_layer
 from .output import staged_file
-from .paths import SPEED_KEY, ToolPath
+from .paths import EXTERNAL_PERIMETER, PERIMETER, SPEED_KEY, ToolPath
 from .planning import MexOptions, MexPlan, make_plan, required_attributes
 from .process import PathMoves, bead_area, layer_moves
 from .report import ProcessReport, summary
@@ -102,6 +104,7 @@ class MexRun:
             for window in self._windows():
                 self._layer(window)
                 self.progress("layers", (window.index + 1) / len(self.plan.stack))
+            self._check_printed()
             self.writer.end()
             report = self.report.to_dict(self.plan.profile.filament_area_mm2)
             self.writer.comment("wfab process report\n" + json.dumps(report, indent=1))
@@ -121,6 +124,12 @@ class MexRun:
             if window is None:
                 return
             yield window
+
+    def _check_printed(self) -> None:
+        if not any(self.report.length_by_type.get(kind, 0) > 0 for kind in (EXTERNAL_PERIMETER, PERIMETER)):
+            raise PlanError(f"the body is thinner than one line ({self.plan.width} mm) on every layer, so no "
+                            "perimeter fits", root_node(self.plan.design).label(),
+                            "thicken the part or use a thinner --line-width")
 
     def _with_planar(self, samples):
         for sample in samples:
@@ -165,6 +174,9 @@ class MexRun:
         paths = self._ordered(window, planned.paths)
         tick = self._stage("ordering", tick)
         moves = layer_moves(plan.design, paths, float(window.sample.z), plan.fields, plan.options.device)
+        if window.index == 0 and not plan.fields.has_temperature:
+            for m in moves:
+                m.temperature[:] = plan.profile.temperatures["first_layer_nozzle"]
         tick = self._stage("sampling", tick)
         timeline = self._timeline(window.index, moves)
         commands = self.nozzle.schedule(timeline["start"], timeline["duration"], timeline["requested"])
@@ -191,14 +203,15 @@ class MexRun:
         values = window.sample.values
         p = self.plan.profile
         if p.tools and "volume_fractions" in values:
-            order = [window.sample.materials["volume_fractions"].index(f) for f in p.filaments]
-            assign_tools(paths, values["volume_fractions"], self.frame, order)
-            paths = [ToolPath(q.kind, q.points, q.closed, q.order, q.tool) for q in paths]
+            matrix = self.plan.fields.channel_matrix(window.sample.materials["volume_fractions"])
+            assign_tools(paths, np.nan_to_num(values["volume_fractions"]) @ matrix, self.frame)
         temperature = values.get("temperature")
         weight = self.plan.options.thermal_weight if temperature is not None else 0.0
 
+        finite = np.nan_to_num(temperature) if temperature is not None else None
+
         def temperature_of(path: ToolPath) -> float:
-            return float(mean_along(np.nan_to_num(temperature), self.frame, path, 2.0))
+            return float(mean_along(finite, self.frame, path, 2.0))
 
         ordered = order_layer(paths, self.position, self.plan.options.seam, temperature_of if weight else None, weight)
         if p.tools:
@@ -264,7 +277,7 @@ class MexRun:
         plan, w = self.plan, self.writer
         height = float(plan.stack.height[layer])
         area = bead_area(plan.width, height) / plan.profile.filament_area_mm2
-        w.layer(layer, float(plan.stack.z_top[layer] - plan.stack.z_base), height)
+        w.layer(layer, float(plan.stack.z_top[layer]), height)
         w.fan(self._fan(layer, bool(timeline["slowed"])))
         entry, kind = 0, None
         for m, feed in zip(moves, timeline["feeds"], strict=True):

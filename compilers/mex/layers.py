@@ -140,37 +140,34 @@ def planar_sdf(sdf: np.ndarray, frame: LayerFrame, depth: float) -> np.ndarray:
     """The layer section's own (in-plane) signed distance, exact to ``depth`` mm inside the boundary.
 
     Within a few line widths of a horizontal face the body's 3-D distance is the distance to that face, not
-    to the section's outline, so perimeters need the 2-D distance. The sign is the 3-D sign; inside, every
-    sample within ``depth`` (plus a cell) of the outline takes its distance to the zero contour (marching
-    squares, densified to half a cell), found with a k-d tree; deeper samples keep a lower bound of their
-    depth from the Euclidean distance transform. Outside the 3-D distance is kept (walls are what it
+    to the section's outline, so perimeters need the 2-D distance. The sign is the 3-D sign. The in-plane
+    distance is never smaller than the 3-D one, so samples deeper than ``depth`` (plus two cells) in 3-D keep
+    it; every other inside sample takes its distance to the zero contour (marching squares, densified to half
+    a cell) from a k-d tree, capped at that depth. Outside, the 3-D distance is kept (walls are what it
     measures there).
     """
-    from scipy import ndimage
     from scipy.spatial import cKDTree
 
     inside = sdf < 0
-    if not inside.any():
-        return sdf
-    pitch = max(frame.pitch)
-    depth_edt = ndimage.distance_transform_edt(inside, sampling=(frame.pitch[1], frame.pitch[0]))
-    band = inside & (depth_edt <= depth + 2 * pitch)
+    cap = depth + 2 * max(frame.pitch)
+    band = inside & (sdf > -cap)
     boundary = [frame.to_mm(c) for c in _skimage_measure().find_contours(sdf, 0.0)]
-    if not boundary:
+    if not band.any() or not boundary:
         return sdf
-    points = np.vstack([_densify(c, pitch / 2) for c in boundary])
+    points = np.vstack([densify(c, max(frame.pitch) / 2) for c in boundary])
     rows, cols = np.nonzero(band)
     centres = frame.to_mm(np.column_stack([rows, cols]).astype(np.float64))
-    distance, _ = cKDTree(points).query(centres, workers=-1)
-    planar = np.where(inside, -np.maximum(depth_edt - 0.5 * pitch, depth + pitch), sdf).astype(np.float32)
-    planar[rows, cols] = -distance
+    distance, _ = cKDTree(points).query(centres, distance_upper_bound=cap)
+    planar = sdf.astype(np.float32, copy=True)
+    planar[rows, cols] = -np.minimum(distance, cap)
     return planar
 
 
-def _densify(points: np.ndarray, spacing: float) -> np.ndarray:
-    """Points along a polyline no more than ``spacing`` apart."""
+def densify(points: np.ndarray, spacing: float) -> np.ndarray:
+    """The polyline's vertices plus points along each segment no more than ``spacing`` apart."""
     steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
     counts = np.maximum(1, np.ceil(steps / spacing).astype(np.int64))
-    t = np.concatenate([np.arange(c) / c for c in counts]) if len(counts) else np.zeros(0)
     seg = np.repeat(np.arange(len(counts)), counts)
+    t = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    t = t / np.repeat(counts, counts)
     return np.vstack([points[seg] + (points[seg + 1] - points[seg]) * t[:, None], points[-1:]])

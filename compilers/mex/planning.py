@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+import wfab as wf
 from wfab.analysis import attribute_catalog
 from wfab.compilers.contract import Plan
 from wfab.errors import PlanError
@@ -100,16 +101,51 @@ def make_plan(design, options: MexOptions, out: Path | None = None) -> MexPlan:
     _check_options(options)
     profile = load_profile(options.printer)
     width = options.line_width or profile.line_width_mm
-    lo, hi = design_bounds(design)
+    lo, hi = body_extent(design, *design_bounds(design), width, options.device)
     stack = layer_stack(lo[2], hi[2], options.layer_height or profile.layer_height_mm,
                         options.first_layer_height or profile.first_layer_height_mm)
     margin = margin_mm(width, options.skirt_loops, options.skirt_distance, options.brim_lines)
     offset = _placement(design, profile, options, lo, hi, margin)
     pitch = width * (1.0 if options.coarse else options.pitch_fraction)
-    grid = LayerGrid.covering(design, pitch, tuple(stack.z_mid.tolist()), padding=margin + 2 * width + 2 * pitch)
+    pad = margin + 2 * width + 2 * pitch
+    shape = tuple(int(np.ceil((hi[a] - lo[a] + 2 * pad) / pitch)) for a in range(2))
+    grid = LayerGrid((float(lo[0] - pad), float(lo[1] - pad)), (pitch, pitch), shape, tuple(stack.z_mid.tolist()))
     fields, layer_attrs = _fields(design, profile, options)
     return MexPlan("mex", design, options, {"out": str(out) if out else None}, profile, stack, grid, offset,
                    width, fields, layer_attrs, defaults_used="temperature" not in fields.attributes)
+
+
+def body_extent(design, lo: np.ndarray, hi: np.ndarray, pitch: float, device=None) -> tuple[np.ndarray, np.ndarray]:
+    """The body's tight box (mm), from its bounding box (which may be conservative) inwards.
+
+    For each side, a plane of samples ``pitch`` apart is moved inwards by its smallest SDF (sphere tracing)
+    until it touches the body.
+    """
+    lo, hi = np.array(lo, float), np.array(hi, float)
+    tight_lo, tight_hi = lo.copy(), hi.copy()
+    for axis in range(3):
+        tight_lo[axis] = _trace(design, lo, hi, axis, +1, pitch, device)
+        tight_hi[axis] = _trace(design, lo, hi, axis, -1, pitch, device)
+    if np.any(tight_hi <= tight_lo):
+        raise PlanError("the design has no material (its SDF is positive everywhere sampled)",
+                        root_node(design).label(), "check the design's booleans and sizes")
+    return tight_lo, tight_hi
+
+
+def _trace(design, lo: np.ndarray, hi: np.ndarray, axis: int, direction: int, pitch: float, device) -> float:
+    others = [a for a in range(3) if a != axis]
+    u, v = (np.arange(lo[a] + pitch / 2, hi[a], pitch) for a in others)
+    uu, vv = np.meshgrid(u, v)
+    points = np.zeros((uu.size, 3))
+    points[:, others[0]], points[:, others[1]] = uu.ravel(), vv.ravel()
+    position = lo[axis] if direction > 0 else hi[axis]
+    for _ in range(64):
+        points[:, axis] = position
+        step = float(wf.sample(design, points, device=device).sdf.min())
+        if step < 1e-3 or not (lo[axis] <= position <= hi[axis]):
+            break
+        position += direction * step
+    return float(np.clip(position, lo[axis], hi[axis]))
 
 
 def _check_options(options: MexOptions) -> None:
@@ -156,8 +192,10 @@ def _fields(design, profile: MexProfile, options: MexOptions) -> tuple[ProcessFi
         _check_filaments(catalog, profile)
         attrs.append("volume_fractions")
     step = 2.0 if options.coarse else options.state_step
+    channels = {m: profile.channel_of(m) for i in catalog.values() if i.name == "volume_fractions"
+                for m in i.materials} if filaments else None
     fields = ProcessFields(tuple(attrs), profile.temperatures["nozzle"], filaments, step, options.temperature_tol,
-                           options.flow_tol, options.fraction_tol)
+                           options.flow_tol, options.fraction_tol, channels)
     layer_attrs = [a for a in ("temperature", "infill_density") if a in names]
     if profile.tools and filaments:
         layer_attrs.append("volume_fractions")
@@ -169,8 +207,8 @@ def _fields(design, profile: MexProfile, options: MexOptions) -> tuple[ProcessFi
 
 def _check_filaments(catalog, profile: MexProfile) -> None:
     materials = set().union(*(i.materials for i in catalog.values() if i.name == "volume_fractions"))
-    unknown = sorted(materials - set(profile.filaments))
+    unknown = sorted(m for m in materials if profile.channel_of(m) is None)
     if unknown:
         raise PlanError(f"volume_fractions names {unknown}, which the {profile.name} does not load",
-                        profile.source, f"its filaments: {', '.join(profile.filaments)}; name fractions after them "
-                        "or choose another --printer")
+                        profile.source, f"its filaments: {', '.join(profile.filaments)}; name fractions after them, "
+                        "map them with the profile's substitutes, or choose another --printer")

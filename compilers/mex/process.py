@@ -38,6 +38,15 @@ class ProcessFields:
     flow_tol: float = 0.005
     fraction_tol: float = 0.02
 
+    channels: dict[str, int] | None = None
+
+    def channel_matrix(self, materials: tuple[str, ...]) -> np.ndarray:
+        """(materials, filaments) 0/1 matrix summing each design material into the filament that prints it."""
+        matrix = np.zeros((len(materials), len(self.filaments)))
+        for row, material in enumerate(materials):
+            matrix[row, (self.channels or {})[material]] = 1.0
+        return matrix
+
     @property
     def has_temperature(self) -> bool:
         return "temperature" in self.attributes
@@ -92,8 +101,7 @@ def _state(sample, fields: ProcessFields) -> dict[str, np.ndarray]:
              else np.full(n, fields.default_temperature),
              "flow": values["flow_rate"] if "flow_rate" in values else np.ones(n)}
     if fields.filaments:
-        order = sample.materials["volume_fractions"]
-        state["fractions"] = values["volume_fractions"][:, [order.index(f) for f in fields.filaments]]
+        state["fractions"] = values["volume_fractions"] @ fields.channel_matrix(sample.materials["volume_fractions"])
     else:
         state["fractions"] = np.zeros((n, 0))
     return {k: np.asarray(v, np.float64) for k, v in state.items()}

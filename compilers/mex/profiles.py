@@ -8,7 +8,8 @@ constants describe a first-order nozzle: after a new target ``u`` the temperatur
 
 A profile may have ``mixing`` (``{"channels": [filament, ...], "virtual_tool": 0}``, a Marlin mixing hotend
 set with ``M163``/``M164``) or ``tools`` (``{"filaments": [...], "purge_mm": L, "purge_at": [x, y]}``,
-discrete nozzles selected with ``T<n>``).
+discrete nozzles selected with ``T<n>``); either may map design material names onto its filaments with
+``"substitutes": {"verocyan": "pla_cyan"}``.
 """
 
 from __future__ import annotations
@@ -55,6 +56,15 @@ class MexProfile:
     def filament_area_mm2(self) -> float:
         """Cross-section of the filament (mm²)."""
         return math.pi * (self.filament_mm / 2.0) ** 2
+
+    def channel_of(self, material: str) -> int | None:
+        """Which filament (mixing channel or tool) prints a design material: its own name, or a
+        ``substitutes`` entry (``{"verocyan": "pla_cyan"}``) of the ``mixing`` / ``tools`` record."""
+        names = [f.lower() for f in self.filaments]
+        record = self.mixing or self.tools or {}
+        name = {k.lower(): v.lower() for k, v in record.get("substitutes", {}).items()}.get(material.lower(),
+                                                                                            material.lower())
+        return names.index(name) if name in names else None
 
     @property
     def filaments(self) -> tuple[str, ...]:

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .infill import gyroid, rectilinear, scan_axis, solid_mask
-from .layers import LayerFrame, bilinear
+from .layers import LayerFrame, bilinear, densify
 from .paths import ToolPath
 from .perimeters import is_thin, overhang_area, perimeter_paths, skirt_paths
 
@@ -96,7 +96,10 @@ def plan_layer(window: LayerWindow, frame: LayerFrame, settings: PathSettings, h
     if window.index == 0:
         paths += skirt_paths(sdf, frame, settings.width, settings.skirt_loops, settings.skirt_distance,
                              settings.brim_lines, settings.tolerance)
-    paths += infill_paths(window, sdf, frame, settings)
+    infill = infill_paths(window, sdf, frame, settings)
+    for path in infill:
+        path.order = settings.perimeters + 1  # after the perimeters
+    paths += infill
     below = window.below[-1] if window.below else None
     return LayerPaths(paths, is_thin(sdf, settings.width),
                       overhang_area(window.sample.sdf, below, height, settings.overhang_deg, frame))
@@ -134,16 +137,8 @@ def mean_along(field: np.ndarray, frame: LayerFrame, path: ToolPath, step: float
     return np.array([bilinear(field[..., c], frame, points).mean() for c in range(field.shape[2])])
 
 
-def densify(points: np.ndarray, step: float) -> np.ndarray:
-    """The polyline's vertices plus points every ``step`` mm along each segment."""
-    out = [points[:1]]
-    for a, b in zip(points[:-1], points[1:], strict=True):
-        n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
-        out.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
-    return np.vstack(out)
-
-
-def assign_tools(paths: list[ToolPath], fractions: np.ndarray, frame: LayerFrame, order: list[int]) -> None:
-    """Multi-tool printers: each path goes to the filament with the largest mean fraction along it."""
+def assign_tools(paths: list[ToolPath], fractions: np.ndarray, frame: LayerFrame) -> None:
+    """Multi-tool printers: each path goes to the filament (last axis of ``fractions``) with the largest mean
+    fraction along it."""
     for path in paths:
-        path.tool = int(np.argmax(mean_along(fractions[..., order], frame, path, 1.0)))
+        path.tool = int(np.argmax(mean_along(fractions, frame, path, 1.0)))
