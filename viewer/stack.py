@@ -79,8 +79,16 @@ class Stack:
             pixels = read_image(self.slices[k])
             if pixels.shape[2] == 3:
                 pixels = np.concatenate([pixels, np.ones_like(pixels[..., :1])], axis=2)
-            return np.round(pixels[..., :4] * 255).astype(np.uint8)
+            return self._material_pixels(np.round(pixels[..., :4] * 255).astype(np.uint8))
         return self._composite(k)
+
+    def _material_pixels(self, rgba: np.ndarray) -> np.ndarray:
+        """Make transparent what is no material's colour (inkjet slices mark empty voxels white)."""
+        known = np.zeros(rgba.shape[:2], dtype=bool)
+        for material in self.materials:
+            known |= (rgba[..., :3] == np.asarray(material.rgba[:3], dtype=np.uint8)).all(axis=-1)
+        rgba[..., 3] = np.where(known, rgba[..., 3], 0)
+        return rgba
 
     def _composite(self, k: int) -> np.ndarray:
         colour, coverage = None, None

@@ -92,7 +92,7 @@ def test_raster_stack_reads_back_as_the_inkjet_slices(tmp_path):
     assert inkjet.layers >= raster.layers  # inkjet stacks are padded with empty slices to a minimum count
     for k in (0, raster.layers // 2, raster.layers - 1):
         np.testing.assert_array_equal(inkjet.layer_rgba(k), raster.layer_rgba(k))
-    assert (inkjet.layer_rgba(inkjet.layers - 1)[..., 3] == 0).all() or inkjet.layers == raster.layers
+    assert (inkjet.layer_rgba(inkjet.layers - 1)[..., 3] == 0).all()  # padding: white, i.e. no material
     colours = {tuple(c) for c in np.unique(inkjet.layer_rgba(0).reshape(-1, 4), axis=0)}
     assert colours <= {tuple(m.rgba) for m in inkjet.materials} | {(0, 0, 0, 0)}
     assert [row["material"] for row in inkjet.fidelity_rows()] == [m.name for m in inkjet.materials]
