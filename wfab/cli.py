@@ -75,6 +75,14 @@ def build_parser(target: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="with --cluster: continue a stopped job from its task records")
     _add_target_flags(p, target)
 
+    p = sub.add_parser("send", help="stream a G-code file to a printer over a serial port")
+    p.add_argument("gcode")
+    p.add_argument("--port", required=True, help="serial port, e.g. /dev/ttyUSB0 (or a pyserial URL)")
+    p.add_argument("--baud", type=int, default=115200)
+    p.add_argument("--timeout", type=float, default=10.0, help="seconds without an answer before a resend")
+    p.add_argument("--log", help="append the serial exchange to this file")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
     p = sub.add_parser("preview", help="render a design's surface coloured by an attribute (PNG or a window)")
     p.add_argument("design", help=DESIGN_HELP)
     p.add_argument("--attr", help="attribute to colour by (default: geometry only)")
@@ -187,6 +195,12 @@ def _cluster(args):
         yield client
 
 
+def _cmd_send(args) -> int:
+    from wfab.compilers.mex.sender import send_command
+
+    return send_command(args.gcode, args.port, args.baud, args.timeout, args.log, args.quiet)
+
+
 def _cmd_preview(args) -> int:
     from wfab.viewer import render_preview
 
@@ -222,7 +236,7 @@ def _cmd_targets(args) -> int:
 
 
 COMMANDS = {"info": _cmd_info, "sample": _cmd_sample, "explain": _cmd_explain, "compile": _cmd_compile,
-            "models": _cmd_models, "targets": _cmd_targets, "preview": _cmd_preview,
+            "models": _cmd_models, "targets": _cmd_targets, "preview": _cmd_preview, "send": _cmd_send,
             "view": _cmd_view}
 
 

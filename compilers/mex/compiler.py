@@ -204,7 +204,8 @@ class MexRun:
         p = self.plan.profile
         if p.tools and "volume_fractions" in values:
             matrix = self.plan.fields.channel_matrix(window.sample.materials["volume_fractions"])
-            assign_tools(paths, np.nan_to_num(values["volume_fractions"]) @ matrix, self.frame)
+            paths = assign_tools(paths, np.nan_to_num(values["volume_fractions"]) @ matrix, self.frame,
+                                 self.plan.width)
         temperature = values.get("temperature")
         weight = self.plan.options.thermal_weight if temperature is not None else 0.0
 

@@ -249,3 +249,31 @@ class Sender:
     def _log(self, direction: str, text: str) -> None:
         if self.log is not None:
             self.log.write(f"{time.monotonic() - self.started:10.3f} {direction} {text}\n")
+
+
+def send_command(path: str, port: str, baud: int = 115200, timeout: float = 10.0, log: str | None = None,
+                 quiet: bool = False) -> int:
+    """``wfab send``: stream a G-code file with progress and ETA; Ctrl-C stops safely. Returns the exit code.
+
+    Raises:
+        SendError: The port cannot be opened, the printer halts, disconnects or stops answering.
+    """
+    import sys
+    from contextlib import nullcontext
+
+    from wfab.progress import ProgressDisplay
+
+    log_stream = open(log, "a") if log else nullcontext()  # noqa: SIM115 (closed by the with below)
+    with log_stream as stream, ProgressDisplay(enabled=not quiet) as progress:
+        sender = Sender(port, baud, timeout, log=stream if log else None, progress=progress)
+        try:
+            result = sender.send_file(path)
+        finally:
+            sender.close()
+    if result.cancelled:
+        print(f"wfab: send cancelled after {result.acknowledged} of {result.lines} commands; sent the safe stop "
+              "(heaters and fan off, nozzle lifted, motors off)", file=sys.stderr)
+        return 130
+    print(f"sent {result.acknowledged} commands in {result.seconds:.1f} s ({result.resends} resends, "
+          f"{result.timeouts} timeouts)")
+    return 0

@@ -137,8 +137,19 @@ def mean_along(field: np.ndarray, frame: LayerFrame, path: ToolPath, step: float
     return np.array([bilinear(field[..., c], frame, points).mean() for c in range(field.shape[2])])
 
 
-def assign_tools(paths: list[ToolPath], fractions: np.ndarray, frame: LayerFrame) -> None:
-    """Multi-tool printers: each path goes to the filament (last axis of ``fractions``) with the largest mean
-    fraction along it."""
+def assign_tools(paths: list[ToolPath], fractions: np.ndarray, frame: LayerFrame, step: float) -> list[ToolPath]:
+    """Multi-tool printers: paths split where the filament with the largest fraction (last axis of
+    ``fractions``) changes, each piece on that filament's tool. ``step`` (mm) is the sampling along paths."""
+    out = []
     for path in paths:
-        path.tool = int(np.argmax(mean_along(fractions, frame, path, 1.0)))
+        points = densify(path.points, step)
+        tool = np.argmax(np.stack([bilinear(fractions[..., c], frame, points) for c in range(fractions.shape[2])],
+                                  axis=1), axis=1)
+        if np.all(tool == tool[0]):
+            out.append(ToolPath(path.kind, path.points, path.closed, path.order, int(tool[0])))
+            continue
+        cuts = np.flatnonzero(tool[1:] != tool[:-1]) + 1
+        for a, b in zip(np.concatenate([[0], cuts]), np.concatenate([cuts, [len(points) - 1]]), strict=True):
+            if b > a:
+                out.append(ToolPath(path.kind, points[a:b + 1], False, path.order, int(tool[a])))
+    return out

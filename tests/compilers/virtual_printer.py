@@ -4,7 +4,8 @@ It checks line numbers and checksums the way Marlin does (``Error:checksum misma
 is not Last Line Number+1`` followed by ``Resend: <n>`` and ``ok``), accepts ``M110 N<n>``, and can inject
 faults by line number: ``noise`` (the line arrives corrupted once), ``resend`` (the printer asks for the
 line again once), ``drop_ok`` (the line is executed but its ``ok`` is lost once), ``busy`` (``echo:busy``
-messages before the ``ok``) and ``disconnect`` (the port goes away on receiving that line). Executed
+messages before the ``ok``), ``disconnect`` (the port goes away on receiving that line) and ``mute`` (from
+that line on the printer answers nothing). Executed
 commands are recorded in order in :attr:`executed`.
 """
 
@@ -29,9 +30,9 @@ def marlin_checksum(text: str) -> int:
 class VirtualPrinter:
     """Run with ``with VirtualPrinter(...) as printer: Sender(printer.port) ...``."""
 
-    def __init__(self, noise=(), resend=(), drop_ok=(), busy=(), disconnect=None, busy_seconds=0.3):
+    def __init__(self, noise=(), resend=(), drop_ok=(), busy=(), disconnect=None, mute=None, busy_seconds=0.3):
         self.noise, self.resend, self.drop_ok, self.busy = set(noise), set(resend), set(drop_ok), set(busy)
-        self.disconnect, self.busy_seconds = disconnect, busy_seconds
+        self.disconnect, self.mute, self.busy_seconds = disconnect, mute, busy_seconds
         self.executed: list[str] = []
         self.errors: list[str] = []
         self.last = 0
@@ -85,6 +86,8 @@ class VirtualPrinter:
             self._reply(f"Error:No Line Number with checksum, Last Line: {self.last}", f"Resend: {self.last + 1}", "ok")
             return
         number, command, check = int(match.group(1)), match.group(2), int(match.group(3))
+        if self.mute is not None and number >= self.mute:
+            return
         body = f"N{number} {command}"
         if number in self.noise or marlin_checksum(body) != check:
             self.noise.discard(number)

@@ -1,0 +1,63 @@
+"""mex target on multi-filament printers: the mixing hotend's M163 ratios follow the fraction field, and a
+dual-tool printer's T0/T1 changes put each path on the filament with the larger fraction there."""
+
+import runpy
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_mex_gcode import INSIDE, offset_of, read_gcode
+
+import wfab as wf
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+
+
+@pytest.fixture(scope="module")
+def mixing(tmp_path_factory):
+    design = runpy.run_path(str(EXAMPLES / "14_mixing_gradient.py"))["design"]
+    out = tmp_path_factory.mktemp("mix") / "mix.gcode"
+    manifest = wf.compile(design, "mex", out, printer="mixing_2in1", device="cpu", pitch_fraction=1.0,
+                          first_layer_height=0.3, layer_height=0.3)
+    return design, manifest, read_gcode(out)
+
+
+def test_mixing_ratios_follow_the_fraction_field(mixing):
+    design, manifest, program = mixing
+    moves = [m for m in program.moves if m.e > 0 and m.kind in INSIDE and m.length > 0]
+    mids = np.array([[*(m.start + m.end) / 2, m.z - m.height / 2] for m in moves]) - offset_of(manifest)
+    sample = wf.sample(design, mids, ["volume_fractions"])
+    cyan = sample.values["volume_fractions"][:, sample.materials["volume_fractions"].index("verocyan")]
+    mixes = np.array([m.mix for m in moves])
+    assert mixes.shape[1] == 2 and np.allclose(mixes.sum(axis=1), 1.0, atol=2e-3)
+    assert np.abs(mixes[:, 0] - cyan).max() <= 0.02 + 0.005  # fraction tolerance of the move split
+    assert mixes[:, 0].max() == pytest.approx(1.0, abs=1e-3) and mixes[:, 0].min() == pytest.approx(0.0, abs=1e-3)
+
+
+def test_geometry_only_design_prints_at_the_profile_defaults(mixing):
+    _, manifest, program = mixing
+    assert manifest.data["defaults_used"]
+    targets = sorted({t for t, _ in program.targets if t > 0})
+    assert targets == [210.0, 215.0]  # mixing_2in1: nozzle 210, first layer 215
+    filament_area = np.pi * 1.75 ** 2 / 4
+    moves = [m for m in program.moves if m.e > 0 and m.kind in INSIDE and m.length >= 0.3]
+    flow = [m.e * filament_area / (m.length * ((m.width - m.height) * m.height + np.pi * m.height ** 2 / 4))
+            for m in moves]
+    assert np.allclose(flow, 1.0, rtol=0.01)
+
+
+def test_dual_tool_paths_follow_the_larger_fraction(tmp_path):
+    white = wf.box((20, 16, 2)).translate((-10, 0, 0)).with_attribute("volume_fractions",
+                                                                     wf.fractions(veropurewhite=1.0))
+    black = wf.box((20, 16, 2)).translate((10, 0, 0)).with_attribute("volume_fractions", wf.fractions(veroblack=1.0))
+    design = white | black
+    out = tmp_path / "two.gcode"
+    manifest = wf.compile(design, "mex", out, printer="dual_tool", device="cpu", pitch_fraction=1.0,
+                          skirt_loops=0)
+    program = read_gcode(out)
+    moves = [m for m in program.moves if m.e > 0 and m.kind in INSIDE and m.length > 0]
+    x = np.array([(m.start[0] + m.end[0]) / 2 for m in moves]) - offset_of(manifest)[0]
+    tools = np.array([m.tool for m in moves])
+    assert program.tool_changes >= 2
+    assert np.all(tools[x < -3] == 0) and np.all(tools[x > 3] == 1)
+    assert program.tool_changes <= 2 * len(program.layers) + 1
