@@ -1,13 +1,11 @@
 """The off-screen preview: the rendered PNG shows the surface coloured by the attribute, grey where the
 attribute is undefined, on a white background."""
 
-import subprocess
-import sys
-
 import numpy as np
 from PIL import Image
 
 import wfab as wf
+from wfab.cli import main
 from wfab.viewer import preview_grid, render_preview
 
 VIRIDIS_LOW, VIRIDIS_HIGH = np.array([68, 1, 84]), np.array([253, 231, 37])
@@ -40,12 +38,11 @@ def test_render_shows_gradient_ends_and_undefined_grey(tmp_path):
     assert (pixels == 255).all(axis=-1).mean() > 0.3  # background
 
 
-def test_cli_preview(tmp_path):
+def test_cli_preview(tmp_path, capsys):
     path = tmp_path / "d.py"
     path.write_text("import wfab as wf\ndesign = wf.sphere(5).with_attribute('color_rgba', wf.vec4(1, 0, 0, 1))\n")
-    result = subprocess.run([sys.executable, "-m", "wfab", "preview", str(path), "--attr", "color_rgba",
-                             "--resolution", "32", "-o", str(tmp_path / "s.png")], capture_output=True, text=True)
-    assert result.returncode == 0, result.stderr[-1500:]
+    code = main(["preview", str(path), "--attr", "color_rgba", "--resolution", "32", "-o", str(tmp_path / "s.png")])
+    assert code == 0, capsys.readouterr().err
     pixels = np.asarray(Image.open(tmp_path / "s.png").convert("RGB")).astype(int)
     reddish = (pixels[..., 0] > 100) & (pixels[..., 1] < 60) & (pixels[..., 2] < 60)
     assert reddish.sum() > 1000

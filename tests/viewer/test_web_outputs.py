@@ -2,9 +2,6 @@
 shows the stack's slice in the material colours next to the fidelity report; G-code layers are coloured by
 feature type and by temperature; both servers stop cleanly."""
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 from PIL import Image
@@ -21,6 +18,8 @@ from viewer_browser import (
 )
 
 from wfab.cli import main
+from wfab.compilers.base import compile_design
+from wfab.design_io import load_design
 
 TWO_LAYERS = """import wfab as wf
 lower = wf.box((30, 12, 2)).translate((0, 0, -1)).with_attribute("volume_fractions", wf.fractions(vero=1.0))
@@ -68,9 +67,7 @@ def browser():
 def stack_dir(tmp_path_factory):
     folder = tmp_path_factory.mktemp("stack")
     (folder / "d.py").write_text(TWO_LAYERS)
-    result = subprocess.run([sys.executable, "-m", "wfab", "compile", str(folder / "d.py"), "--target", "inkjet",
-                             "--coarse", "--quiet", "-o", str(folder / "out")], capture_output=True, text=True)
-    assert result.returncode == 0, result.stderr[-2000:]
+    compile_design(load_design(str(folder / "d.py")), "inkjet", folder / "out", coarse=True)
     return folder / "out"
 
 
