@@ -8,13 +8,14 @@ same two cores); the figure that transfers to a cluster is the per-stage cost pe
 
 Model (``--tray``, default the J850 tray 490 x 390 x 200 mm at 600 x 300 dpi x 0.014 mm): core seconds per
 voxel of the kernel (sample + allocate + fidelity), deflate and write, measured single-process (process CPU
-seconds split by the stages' thread seconds), give the core-seconds of the tray; a CPU node of
-``--node-cores`` cores, or a GPU node of ``--node-gpus`` cards whose kernel runs at the GPU rate measured
-with ``--device cuda`` (``--gpu-rate`` gives one measured elsewhere) while its cores deflate, sets the nodes
-needed for ``--minutes``; output size and write bandwidth per node follow from the bytes per pixel written
-here. Error diffusion runs its z-ranges as a chain, so it does not scale with nodes (the model says so).
+seconds split by the stages' thread seconds: thread seconds alone swell when other work shares the cores),
+give the core-seconds of the tray and so the CPU nodes of ``--node-cores`` cores needed for ``--minutes``,
+assuming the z-ranges spread evenly; a row for nodes like this machine at its measured end-to-end rate;
+and ``--node-rate`` adds a row for nodes of an end-to-end rate measured elsewhere (one GPU host, say).
+Output size and write bandwidth per node follow from the bytes per pixel written here (the tray is assumed
+to compress like this part). Error diffusion runs its z-ranges as a chain, so it does not scale with nodes.
 Usage: python bench/bench_cluster.py [--size 60,30,4] [--workers 1,2,3] [--dither stochastic] [--device cpu]
-       [--node-cores 64] [--node-gpus 8] [--gpu-rate VOXELS_PER_S] [--minutes 10]
+       [--node-cores 64] [--node-rate VOXELS_PER_S] [--minutes 10]
 """
 
 from __future__ import annotations
@@ -87,7 +88,7 @@ def tray_voxels(tray: tuple[float, float, float], pitch=J850_HQ) -> tuple[int, i
     return tuple(math.ceil(size / step - 1e-9) for size, step in zip(tray, pitch, strict=True))
 
 
-def model(per_voxel: dict[str, float], args, device: str, kernel_wall_rate: float) -> None:
+def model(per_voxel: dict[str, float], args, device: str, wall_rate: float) -> None:
     """Nodes, bandwidth and output of the tray job from the measured per-voxel costs."""
     nx, ny, nz = tray_voxels(tuple(float(v) for v in args.tray.split(",")))
     voxels, seconds = nx * ny * nz, args.minutes * 60
@@ -97,26 +98,22 @@ def model(per_voxel: dict[str, float], args, device: str, kernel_wall_rate: floa
           f"target {args.minutes:g} min; measured on {device}: kernel {per_voxel['kernel'] * 1e9:.2f} ns, "
           f"deflate {per_voxel['deflate'] * 1e9:.2f} ns, write {per_voxel['write'] * 1e9:.2f} ns per voxel "
           f"(core seconds), {per_voxel['bytes_per_pixel']:.3f} bytes per pixel")
-    print(f"{'node':28s} {'nodes':>6s} {'per node out':>13s} {'write MB/s/node':>16s} {'total out':>10s}")
-    if device == "cpu":
-        cores = args.node_cores
-        nodes = math.ceil((voxels * per_voxel["kernel"] + encode_core_s) / (cores * seconds))
-        _row(f"CPU, {cores} cores", nodes, output, seconds)
-    gpu_rate = args.gpu_rate or (kernel_wall_rate if device != "cpu" else 0.0)
-    if gpu_rate:
-        gpus, cores = args.node_gpus, args.node_cores
-        by_kernel = voxels / (gpus * gpu_rate * seconds)
-        by_deflate = encode_core_s / (cores * seconds)
-        nodes = math.ceil(max(by_kernel, by_deflate))
-        bound = "deflate" if by_deflate > by_kernel else "kernel"
-        _row(f"{gpus} GPU + {cores} cores ({bound})", nodes, output, seconds)
+    print(f"{'node':34s} {'nodes':>6s} {'per node out':>13s} {'write MB/s/node':>16s} {'total out':>10s}")
+    cores = args.node_cores
+    _row(f"CPU, {cores} cores (rates here)", math.ceil((voxels * per_voxel["kernel"] + encode_core_s) /
+                                                       (cores * seconds)), output, seconds)
+    here = f"this machine ({os.cpu_count()} cores, wall)"
+    _row(here, math.ceil(voxels / (wall_rate * seconds)), output, seconds)
+    node_rate = args.node_rate
+    if node_rate:
+        _row(f"node at {node_rate:.2e} voxels/s", math.ceil(voxels / (node_rate * seconds)), output, seconds)
     print(f"(+ {output / 1e9:.0f} GB more with the .gcvf archive, written by the client alone: "
           f"{output / seconds / 1e6:.0f} MB/s from one machine; error diffusion runs its z-ranges in a chain "
           f"and does not scale with nodes)")
 
 
 def _row(name: str, nodes: int, output: float, seconds: float) -> None:
-    print(f"{name:28s} {nodes:6d} {output / nodes / 1e9:10.1f} GB {output / nodes / seconds / 1e6:16.0f} "
+    print(f"{name:34s} {nodes:6d} {output / nodes / 1e9:10.1f} GB {output / nodes / seconds / 1e6:16.0f} "
           f"{output / 1e9:7.0f} GB")
 
 
@@ -130,8 +127,8 @@ def parse() -> argparse.Namespace:
     parser.add_argument("--tray", default="490,390,200", help="tray job size, mm")
     parser.add_argument("--minutes", type=float, default=10.0)
     parser.add_argument("--node-cores", type=int, default=64)
-    parser.add_argument("--node-gpus", type=int, default=8)
-    parser.add_argument("--gpu-rate", type=float, default=0.0, help="kernel voxels/s per GPU measured elsewhere")
+    parser.add_argument("--node-rate", type=float, default=0.0,
+                        help="end-to-end voxels/s of one node measured elsewhere (e.g. one GPU host)")
     return parser.parse_args()
 
 
@@ -148,8 +145,7 @@ def main() -> None:
     print("   stages:", stage_table(manifest["timings"]))
     if args.workers:
         scaling(design, args, single, voxels, run.wall)
-    kernel_wall = manifest["timings"]["kernel_thread_s"]  # on CUDA slabs run one after another: wall seconds
-    model(rates(manifest, written, run.cpu), args, args.device, voxels / max(kernel_wall, 1e-9))
+    model(rates(manifest, written, run.cpu), args, args.device, voxels / run.wall)
     shutil.rmtree(args.out, ignore_errors=True)
 
 

@@ -166,6 +166,9 @@ class ClusterJob:
         except KilledWorker as error:
             raise ClusterError(f"workers died running {error.task}; finished tasks are kept", str(self.out),
                                "check the workers' memory and logs, then run again with --resume") from error
+        except BaseException:
+            self.client.cancel(futures)  # before the caller may remove the staging folder
+            raise
         finally:
             self.client.unsubscribe_topic(PROGRESS_TOPIC)
         return [records[k0] for k0, _ in self.ranges]

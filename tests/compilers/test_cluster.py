@@ -150,6 +150,15 @@ def test_two_workers_equal_single_process(client, tmp_path, tmp_path_factory):
     check_every_dither(client, tmp_path, tmp_path_factory, 2)
 
 
+def test_colour_top_view_is_carried_between_z_ranges(client, tmp_path, tmp_path_factory):
+    design = wf.sphere(1.2).with_attribute("color_rgba", wf.vec4(0.5 + 0.1 * wf.X, 0.3, 0.8 - 0.1 * wf.X, 1.0))
+    expected = reference(tmp_path_factory, "colour", design, voxel=VOXEL)
+    with_workers(client, 2)
+    wf.compile(design, target="inkjet", out=tmp_path / "out", voxel=VOXEL, client=client)
+    manifest, hashes = fingerprint(tmp_path / "out")
+    assert (manifest, hashes) == expected and manifest["color_fidelity"]["pixels"] > 0
+
+
 def test_sampled_data_reaches_each_worker_once(client, tmp_path, tmp_path_factory):
     import trimesh
     import warp
