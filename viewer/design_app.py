@@ -50,8 +50,9 @@ class DesignApp(WebApp):
         self.bounds = [np.asarray(b, dtype=float) for b in fields.viewed.bounds()]
         self._init_state(coarse)
         self.page(self._panel, self._probe_overlay)
+        planes = [f"plane{i}_{k}" for i in range(PLANES) for k in ("on", "axis", "pos")]
         self.state.change("attribute", "material", "mode", "cmap", "tf_low", "tf_high", "op_low", "op_high",
-                          *[f"plane{i}_{k}" for i in range(PLANES) for k in ("on", "axis", "pos")])(self.redraw)
+                          "drag_planes", *planes)(self.redraw)
         self.watch_camera()
         self.ctrl.on_server_ready.add(self._refine_later)
         self.redraw()
@@ -68,23 +69,22 @@ class DesignApp(WebApp):
                       "tf_low": 0, "tf_high": 100, "op_low": 5, "op_high": 60, "camera": "iso",
                       "chain": self.fields.chain, "status": f"coarse sampling: {coarse} voxels on the longest side",
                       "probe_on": False, "probe_point": "", "probe_rows": [], "probe_json": "",
-                      "plane_mm": ["", "", ""]})
+                      "plane_mm": ["", "", ""], "drag_planes": False})
         for i in range(PLANES):
             state[f"plane{i}_on"], state[f"plane{i}_axis"] = False, "xyz"[(2 - i) % 3]
             state[f"plane{i}_pos"] = SLIDER_STEPS // 2
 
+    def plane(self, index: int) -> SectionPlane:
+        """Section plane ``index`` (enabled or not) in mm, from its axis and slider."""
+        axis = str(self.state[f"plane{index}_axis"])
+        lo, hi = self.bounds[0][AXES[axis]], self.bounds[1][AXES[axis]]
+        return SectionPlane(axis, lo + (hi - lo) * float(self.state[f"plane{index}_pos"]) / SLIDER_STEPS)
+
     def planes(self) -> list[SectionPlane]:
-        """The enabled section planes, in mm."""
-        planes, labels = [], []
-        for i in range(PLANES):
-            axis = str(self.state[f"plane{i}_axis"])
-            lo, hi = self.bounds[0][AXES[axis]], self.bounds[1][AXES[axis]]
-            position = lo + (hi - lo) * float(self.state[f"plane{i}_pos"]) / SLIDER_STEPS
-            labels.append(f"{axis} = {position:.2f} mm")
-            if self.state[f"plane{i}_on"]:
-                planes.append(SectionPlane(axis, position))
-        self.state.plane_mm = labels
-        return planes
+        """The enabled section planes, in mm (and their captions in state ``plane_mm``)."""
+        planes = [self.plane(i) for i in range(PLANES)]
+        self.state.plane_mm = [f"{p.axis} = {p.position:.2f} mm" for p in planes]
+        return [p for i, p in enumerate(planes) if self.state[f"plane{i}_on"]]
 
     def settings(self) -> SceneSettings:
         """The scene the controls describe."""
@@ -100,9 +100,36 @@ class DesignApp(WebApp):
     def redraw(self, **_) -> None:
         """Redraw the scene from the current controls and push the image."""
         camera = self.plotter.camera_position
-        draw_scene(self.plotter, self.image, self.settings())
+        settings = self.settings()
+        draw_scene(self.plotter, self.image, settings)
+        self._plane_widgets()
         self.plotter.camera_position = camera
         self.push()
+
+    def _plane_widgets(self) -> None:
+        """One draggable plane in the view per enabled section plane (when "drag in the view" is on)."""
+        self.plotter.clear_plane_widgets()
+        if not self.state.drag_planes:
+            return
+        for i in range(PLANES):
+            if self.state[f"plane{i}_on"]:
+                plane = self.plane(i)
+                self.plotter.add_plane_widget(lambda normal, origin, i=i: self._dragged(i, origin),
+                                              normal=plane.axis, origin=plane.origin, assign_to_axis=plane.axis,
+                                              bounds=self.image.bounds, normal_rotation=False, tubing=False,
+                                              implicit=True, outline_translation=False, color="black")
+
+    def _dragged(self, index: int, origin) -> None:
+        """A plane was dragged in the view: move its slider (after this VTK event has finished)."""
+        axis = AXES[str(self.state[f"plane{index}_axis"])]
+        lo, hi = self.bounds[0][axis], self.bounds[1][axis]
+        steps = int(round(np.clip((origin[axis] - lo) / max(hi - lo, 1e-12), 0, 1) * SLIDER_STEPS))
+
+        def move() -> None:
+            with self.state:
+                self.state[f"plane{index}_pos"] = steps
+
+        asyncio.get_event_loop().call_soon(move)
 
     def _refine_later(self, **_) -> None:
         if self.fine > self.resolution:
@@ -201,6 +228,8 @@ class DesignApp(WebApp):
     def _plane_controls(self) -> None:
         html = self.html
         html.H4("Section planes", style="margin: 10px 0 2px 0;")
+        with self.row("Drag in view"):
+            html.Input(type="checkbox", v_model=("drag_planes",), id="drag_planes")
         for i in range(PLANES):
             with self.row(f"Plane {i + 1}"):
                 html.Input(type="checkbox", v_model=(f"plane{i}_on",), id=f"plane{i}_on")

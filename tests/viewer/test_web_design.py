@@ -84,6 +84,28 @@ def test_attribute_and_section_plane_change_the_picture(page):
     page.uncheck("#plane0_on")
 
 
+def test_dragging_the_plane_in_the_view_moves_it(page):
+    page.select_option("#camera", "iso")
+    page.check("#plane0_on")
+    set_range(page, "#plane0_pos", 500)
+    page.check("#drag_planes")
+    page.wait_for_function("document.querySelector('#panel').innerText.includes('z = 0.00 mm')")
+    before = wait_for_picture(page, lambda p: hard(p) > 1000)  # the mid-plane cut, seen from above
+    box = page.locator("#view").bounding_box()
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2  # the plane passes through the centre
+    page.mouse.move(x, y)
+    page.mouse.down()
+    for step in range(1, 6):
+        page.mouse.move(x, y - 8 * step)
+    page.mouse.up()
+    page.wait_for_function("!document.querySelector('#panel').innerText.includes('z = 0.00 mm')")
+    caption = page.inner_text("#panel").split("Plane 1")[1]
+    assert float(caption.split("z = ")[1].split(" mm")[0]) > 0.5  # dragged up
+    wait_for_new_picture(page, before)
+    page.uncheck("#drag_planes")
+    page.uncheck("#plane0_on")
+
+
 def probe_json(page, previous: str = "") -> dict:
     page.wait_for_function(f"document.querySelector('#probe_json').textContent !== {json.dumps(previous)}",
                            timeout=30000)
