@@ -274,3 +274,46 @@ def test_one_worker_per_gpu_sees_only_its_card():
     cpu = worker_specs(3, gpus=0, cores=2)
     assert len(cpu) == 3 and all("CUDA_VISIBLE_DEVICES" not in s["options"]["env"] for s in cpu.values())
     assert np.all([s["options"]["nthreads"] == 1 for s in cpu.values()])
+
+
+def test_z_range_fidelity_sums_merge_bit_for_bit():
+    from wfab.compilers.shared.fidelity import FidelityAccumulator
+    from wfab.kernels.schedule import split_layers
+
+    rng = np.random.default_rng(7)
+    shape, names = (21, 10, 12), ("vero", "agilus30")
+    requested = rng.dirichlet((1, 1), size=shape).astype(np.float32)
+    inside = rng.random(shape) < 0.8
+    labels = np.where(inside, 1 + (rng.random(shape) < requested[..., 1]), 0).astype(np.uint8)
+    whole = FidelityAccumulator(names, shape)
+    for z0 in range(0, 21, 5):
+        whole.add(labels[z0:z0 + 5], requested[z0:z0 + 5], inside[z0:z0 + 5])
+    ranges = split_layers(21, 3, 8)
+    assert ranges == [(0, 8), (8, 16), (16, 21)]
+    partials = []
+    for k0, k1 in reversed(ranges):  # any order: merged sums are replayed in z order
+        part = FidelityAccumulator(names, shape)
+        part.start_at(k0)
+        for z0 in range(k0, k1, 3):
+            z1 = min(z0 + 3, k1)
+            part.add(labels[z0:z1], requested[z0:z1], inside[z0:z1])
+        partials.append(part.partial(k0, k1))
+    assert FidelityAccumulator.merged(names, shape, partials).report() == whole.report()
+    with pytest.raises(PlanError, match="multiple of 8"):
+        FidelityAccumulator(names, shape).start_at(4)
+    with pytest.raises(PlanError, match="expected 8"):
+        FidelityAccumulator.merged(names, shape, partials[:1] + partials[2:])
+
+
+def test_z_ranges_cover_the_grid_on_window_edges():
+    from wfab.kernels.schedule import SlabPlan, split_layers
+
+    for layers in (1, 7, 8, 9, 100, 14286):
+        for parts in (1, 3, 256):
+            ranges = split_layers(layers, parts, 8)
+            assert ranges[0][0] == 0 and ranges[-1][1] == layers and len(ranges) <= parts
+            assert all(a[1] == b[0] for a, b in zip(ranges, ranges[1:], strict=False))
+            assert all(k0 % 8 == 0 and k1 > k0 for k0, k1 in ranges)
+    assert SlabPlan(37, 16).window(8, 37, multiple=8).starts == [8, 24]
+    with pytest.raises(PlanError, match="multiple of 8"):
+        SlabPlan(37, 16).window(4, 37, multiple=8)
