@@ -186,9 +186,10 @@ class ClusterJob:
             self._report()
 
     def _report(self) -> None:
+        """Layers done over the whole job (events arrive on the client's event-loop thread: one call at a time)."""
         with self._lock:
             done = sum((k1 - k0) * self._fractions.get(k0, 0.0) for k0, k1 in self.ranges)
-        self.progress(STAGE, done / max(1, self.job.layers))
+            self.progress(STAGE, done / max(1, self.job.layers))
 
     def _finish(self, records: list[dict], started: float) -> Manifest:
         """Move the slices into the output's own staged folder (renumbered, padded), merge the sums, write the
