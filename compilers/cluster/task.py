@@ -95,6 +95,15 @@ def _progress_sender(job: JobSpec, k0: int, k1: int):
     return send
 
 
+def _task_threads() -> int:
+    """Threads for one task's slabs and PNG encoding: ``WFAB_CLUSTER_THREADS`` (local clusters set it), else
+    this worker's share of the cores (a worker that runs several tasks at once splits them)."""
+    chosen = int(os.environ.get(THREADS_ENV, "0") or 0)
+    worker = _this_worker()
+    concurrent = max(1, int(getattr(getattr(worker, "state", None), "nthreads", 1) or 1))
+    return chosen or max(1, (os.cpu_count() or 1) // concurrent)
+
+
 def run_range(job: JobSpec, k0: int, k1: int, data: list[DataPayload], below: dict | None = None) -> dict:
     """Compile layers ``[k0, k1)`` into the staging folder; ``below`` is the record of the z-range under this
     one where layers carry state upward (else ``None``). Returns the task's record."""
@@ -124,7 +133,7 @@ def _write_slices(job: JobSpec, plan, voxels: VoxelRun, k0: int, k1: int):
     from wfab.compilers.shared.png_stack import SliceStackWriter
 
     options = job.options
-    workers = options.workers or int(os.environ.get(THREADS_ENV, "0") or 0) or os.cpu_count() or 1
+    workers = options.workers or _task_threads()
     work = records_folder(Path(job.staging)) / f"work-{k0:07d}-{secrets.token_hex(4)}"
     work.mkdir()  # never parents: a staging folder the client removed stays removed
     nonempty: list[np.ndarray] = []
