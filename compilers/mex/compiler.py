@@ -71,6 +71,8 @@ class MexCompiler(Compiler):
 def _manifest(plan: MexPlan, out: Path, files: list[Path], report: dict) -> Manifest:
     data = {"printer": plan.profile.name, "offset_mm": list(plan.offset), "line_width_mm": plan.width,
             "layer_heights_mm": sorted(set(np.round(plan.stack.height, 4).tolist())),
+            "layer_grid": {"shape_xy": list(plan.grid.shape_xy), "pitch_mm": list(plan.grid.pitch_xy),
+                           "layers": len(plan.grid.z)},
             "defaults_used": plan.defaults_used, "report": report, "summary": summary(report, "mex")}
     return Manifest("mex", str(out), [str(f) for f in files], data)
 

@@ -136,6 +136,9 @@ def signed_area(loop: np.ndarray) -> float:
     return 0.5 * float(np.dot(x[:-1], y[1:]) - np.dot(x[1:], y[:-1]))
 
 
+BLOCK = 8  # cells per side of the blocks that bound the exact in-plane distance work
+
+
 def planar_sdf(sdf: np.ndarray, frame: LayerFrame, depth: float) -> np.ndarray:
     """The layer section's own (in-plane) signed distance, exact to ``depth`` mm inside the boundary.
 
@@ -156,11 +159,26 @@ def planar_sdf(sdf: np.ndarray, frame: LayerFrame, depth: float) -> np.ndarray:
         return sdf
     points = np.vstack([densify(c, max(frame.pitch) / 2) for c in boundary])
     rows, cols = np.nonzero(band)
+    near = _near_blocks(points, frame, cap, sdf.shape)
+    keep = near[rows // BLOCK, cols // BLOCK]
+    rows, cols = rows[keep], cols[keep]
     centres = frame.to_mm(np.column_stack([rows, cols]).astype(np.float64))
     distance, _ = cKDTree(points).query(centres, distance_upper_bound=cap)
-    planar = sdf.astype(np.float32, copy=True)
+    planar = np.where(band, -cap, sdf).astype(np.float32)
     planar[rows, cols] = -np.minimum(distance, cap)
     return planar
+
+
+def _near_blocks(points: np.ndarray, frame: LayerFrame, reach: float, shape: tuple[int, int]) -> np.ndarray:
+    """Blocks of BLOCK x BLOCK cells that lie within ``reach`` mm of any of ``points`` (conservatively)."""
+    from scipy import ndimage
+
+    blocks = (-(-shape[0] // BLOCK), -(-shape[1] // BLOCK))
+    index = np.floor(frame.to_index(points) / BLOCK).astype(np.int64)
+    near = np.zeros(blocks, bool)
+    near[np.clip(index[:, 1], 0, blocks[0] - 1), np.clip(index[:, 0], 0, blocks[1] - 1)] = True
+    steps = int(np.ceil(reach / (BLOCK * min(frame.pitch)))) + 1
+    return ndimage.binary_dilation(near, np.ones((3, 3), bool), iterations=steps)
 
 
 def densify(points: np.ndarray, spacing: float) -> np.ndarray:

@@ -56,7 +56,7 @@ class MexOptions:
     brim_lines: int = _opt(0, "brim lines on the first layer", "--brim")
     seam: str = _opt("aligned", "seam placement: aligned (rear) or nearest", "--seam")
     position: tuple[float, float] | None = _opt(None, "bed x,y (mm) of the footprint centre", "--position")
-    pitch_fraction: float = _opt(0.5, "layer grid pitch as a fraction of the line width", "--pitch-fraction")
+    pitch_fraction: float = _opt(1.0, "layer grid pitch as a fraction of the line width", "--pitch-fraction")
     tolerance: float = _opt(0.02, "contour simplification tolerance (mm)", "--tolerance")
     state_step: float = _opt(0.5, "attribute sampling step along paths (mm)", "--state-step")
     temperature_tol: float = _opt(0.5, "temperature change that splits a move (degC)")
