@@ -79,9 +79,10 @@ def rates(manifest: dict, written: int, cpu_seconds: float) -> dict[str, float]:
     timings, voxels = manifest["timings"], manifest["voxels"]["grid"]
     threads = {"kernel": sum(timings.get(name, 0.0) for name in KERNEL_STAGES),
                "deflate": timings["encode_thread_s"], "write": timings["write_thread_s"]}
+    allocate_share = timings.get("allocate_s", 0.0) / max(threads["kernel"], 1e-12)
     total = max(sum(threads.values()), 1e-12)
-    return {**{stage: cpu_seconds * share / total / voxels for stage, share in threads.items()},
-            "bytes_per_pixel": written / voxels}
+    per_voxel = {stage: cpu_seconds * share / total / voxels for stage, share in threads.items()}
+    return {**per_voxel, "allocate": per_voxel["kernel"] * allocate_share, "bytes_per_pixel": written / voxels}
 
 
 def tray_voxels(tray: tuple[float, float, float], pitch=J850_HQ) -> tuple[int, int, int]:
@@ -108,8 +109,11 @@ def model(per_voxel: dict[str, float], args, device: str, wall_rate: float) -> N
     if node_rate:
         _row(f"node at {node_rate:.2e} voxels/s", math.ceil(voxels / (node_rate * seconds)), output, seconds)
     print(f"(+ {output / 1e9:.0f} GB more with the .gcvf archive, written by the client alone: "
-          f"{output / seconds / 1e6:.0f} MB/s from one machine; error diffusion runs its z-ranges in a chain "
-          f"and does not scale with nodes)")
+          f"{output / seconds / 1e6:.0f} MB/s from one machine)")
+    if per_voxel["allocate"]:
+        print(f"error diffusion runs its z-ranges in a chain, so its allocation ({per_voxel['allocate'] * 1e9:.1f} ns "
+              f"per voxel here) is serial whatever the nodes: {voxels * per_voxel['allocate'] / 3600:.0f} h for "
+              f"the tray on one such core; the rows above hold for stochastic and blue noise")
 
 
 def _row(name: str, nodes: int, output: float, seconds: float) -> None:
