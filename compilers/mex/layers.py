@@ -2,7 +2,7 @@
 
 Each layer is sampled once on a :class:`~wfab.kernels.grid.LayerGrid` at its mid-height (in-plane pitch a
 fraction of the line width). Contours of the layer's SDF at any level come from marching squares
-(scikit-image ``measure.find_contours``), are simplified within a tolerance (shapely) and oriented so
+(contourpy), are simplified within a tolerance (shapely) and oriented so
 that the material is on the left: outer boundaries counter-clockwise, holes clockwise.
 """
 
@@ -16,13 +16,19 @@ import numpy as np
 from wfab.errors import MissingDependencyError, PlanError
 
 
-def _skimage_measure():
+def iso_lines(field: np.ndarray, level: float) -> list[np.ndarray]:
+    """Closed iso-lines of ``field == level`` as (n, 2) (row, col) arrays, first point repeated at the end.
+
+    Marching squares by contourpy (the C++ contouring behind matplotlib); lines cut by the grid border are
+    dropped (the layer grid is padded so that the body's never are).
+    """
     try:
-        from skimage import measure
+        import contourpy
     except ImportError as error:
-        raise MissingDependencyError("the mex target needs scikit-image for layer contours", "",
+        raise MissingDependencyError("the mex target needs contourpy for layer contours", "",
                                      'pip install "wfab[mex]"') from error
-    return measure
+    lines = contourpy.contour_generator(z=field, line_type="Separate").lines(level)
+    return [line[:, ::-1] for line in lines if len(line) >= 4 and np.allclose(line[0], line[-1])]
 
 
 def _shapely():
@@ -111,8 +117,7 @@ def contours(sdf: np.ndarray, level: float, frame: LayerFrame, tolerance: float,
     """
     if not (sdf < level).any():
         return []
-    raw = _skimage_measure().find_contours(sdf, level, positive_orientation="low")
-    loops = [frame.to_mm(c)[::-1] for c in raw if len(c) >= 4 and np.allclose(c[0], c[-1])]
+    loops = [_material_left(frame.to_mm(c), sdf, frame, level) for c in iso_lines(sdf, level)]
     if not loops:
         return []
     shapely = _shapely()
@@ -124,6 +129,15 @@ def contours(sdf: np.ndarray, level: float, frame: LayerFrame, tolerance: float,
         if len(coords) >= 4 and _length(coords) >= min_length:
             out.append(coords)
     return out
+
+
+def _material_left(loop: np.ndarray, sdf: np.ndarray, frame: LayerFrame, level: float) -> np.ndarray:
+    """The loop, reversed if needed so that ``sdf < level`` lies on its left."""
+    steps = np.diff(loop, axis=0)
+    i = int(np.argmax(np.einsum("ij,ij->i", steps, steps)))
+    normal = np.array([-steps[i, 1], steps[i, 0]]) / max(float(np.linalg.norm(steps[i])), 1e-12)
+    probe = (loop[i] + loop[i + 1]) / 2 + normal * 0.25 * min(frame.pitch)
+    return loop if bilinear(sdf, frame, probe[None, :])[0] < level else loop[::-1].copy()
 
 
 def _length(points: np.ndarray) -> float:
@@ -154,7 +168,7 @@ def planar_sdf(sdf: np.ndarray, frame: LayerFrame, depth: float) -> np.ndarray:
     inside = sdf < 0
     cap = depth + 2 * max(frame.pitch)
     band = inside & (sdf > -cap)
-    boundary = [frame.to_mm(c) for c in _skimage_measure().find_contours(sdf, 0.0)]
+    boundary = [frame.to_mm(c) for c in iso_lines(sdf, 0.0)]
     if not band.any() or not boundary:
         return sdf
     points = np.vstack([densify(c, max(frame.pitch) / 2) for c in boundary])
