@@ -8,10 +8,12 @@ are identical on every device and no atomics race. Labels: 0 outside, ``m + 1`` 
 the body requires fractions that are undefined (the compiler reports those with the node and point).
 
 Loop-invariant code motion: the design's statements are hoisted to the cheapest loop level they allow (once
-per thread when they read only numbers and the layer, once per row when they read the row's y, else per
-voxel), with the voxel centre split into its components; every value keeps its float32 operations, so the
-labels do not change. Row and column loops are clipped to the grid, so hoisted statements never see a voxel
-outside it.
+per thread when they read only numbers and the layer, once per column when they read the column's x, else
+per voxel), with the voxel centre split into its components. Then the longest chain of voxel statements fed
+by one scalar (a translation chain: Shore hardness -> fractions) is memoised: it runs again only when its
+input differs from the previous voxel's (down a column of an x gradient it runs once). Every value keeps its
+float32 operations, so the labels do not change. Loops are clipped to the grid, so hoisted statements never
+see a voxel outside it.
 
 Methods: 0 stochastic (``voxel_uniform`` of seed and global voxel), 1 blue noise (the cached tile), 2
 fractions only (error diffusion runs after, on ``fractions_out``).
@@ -43,11 +45,11 @@ count_inside = int(0)
 {accumulators}
 pz = <pz>
 {per_thread}
-for j in range(ty * tile, wp.min(ty * tile + tile, ny)):
-    py = <py>
-{per_row}
-    for i in range(tx * tile, wp.min(tx * tile + tile, nx)):
-        px = <px>
+for i in range(tx * tile, wp.min(tx * tile + tile, nx)):
+    px = <px>
+{per_column}
+    for j in range(ty * tile, wp.min(ty * tile + tile, ny)):
+        py = <py>
         p = wp.vec3(px, py, pz)"""
 IMPORTS = (hashing, blue_noise, color)  # the @wp.funcs the epilogue calls
 
@@ -89,12 +91,12 @@ def centre_components(centre: str = VOXEL_CENTRE) -> list[str]:
 
 _NAME = re.compile(r"[A-Za-z_]\w*")
 _POINT_COMPONENT = re.compile(r"\bp\[([012])\]")
-LEVEL_SEEDS = {"px": 2, "p": 2, "i": 2, "py": 1, "j": 1}
-"""Loop level of the names the head defines: 0 once per thread, 1 per row, 2 per voxel."""
+LEVEL_SEEDS = {"py": 2, "p": 2, "j": 2, "px": 1, "i": 1}
+"""Loop level of the names the head defines: 0 once per thread, 1 per column, 2 per voxel."""
 
 
 def hoist(lines: list[str]) -> tuple[list[str], list[str], list[str]]:
-    """The program's ``name = expr`` statements split by the loop level they depend on (thread, row, voxel).
+    """The program's ``name = expr`` statements split by the loop level they depend on (thread, column, voxel).
 
     ``p[0..2]`` become the centre's components ``px, py, pz``; a statement takes the deepest level of the
     names it reads (unknown names, such as ``params`` and library functions, are level 0)."""
@@ -106,6 +108,62 @@ def hoist(lines: list[str]) -> tuple[list[str], list[str], list[str]]:
         levels[name.strip()] = level
         split[level].append(line)
     return split
+
+
+def _chain_from(root: str, parsed: list[tuple[str, set[str]]], start: int, varying: set[str]) -> list[int]:
+    """Indices of the statements after ``start`` whose varying inputs are ``root`` and earlier such ones."""
+    members, chain = {root}, []
+    for index in range(start + 1, len(parsed)):
+        name, refs = parsed[index]
+        if refs & varying and refs & varying <= members:
+            members.add(name)
+            chain.append(index)
+    return chain
+
+
+def memoise_chain(lines: list[str], keep: set[str], outer: set[str], shortest: int = 6) -> tuple[list[str], list[str]]:
+    """Per-thread set-up lines and the voxel lines with the longest one-scalar chain memoised.
+
+    The chain is recomputed only when its input differs from the last one it ran for (zero always
+    recomputes, as -0.0 == 0.0); the set-up evaluates it once at 0.0 so every memo has its type.
+    ``keep`` are names read after the voxel lines (the design's outputs), ``outer`` the names set per column
+    (a chain reads none of them, so the set-up can run it once per thread)."""
+    parsed = [(line.split(" = ", 1)[0], set(_NAME.findall(line.split(" = ", 1)[1]))) for line in lines]
+    varying = {name for name, _ in parsed} | set(LEVEL_SEEDS) | outer
+    best, root_at = [], -1
+    for index, (name, _) in enumerate(parsed):
+        if not _scalar_root(name, lines[index]):
+            continue
+        chain = _chain_from(name, parsed, index, varying)
+        if len(chain) > len(best):
+            best, root_at = chain, index
+    if len(best) < shortest:
+        return [], lines
+    root, members = parsed[root_at][0], set(best)
+    later = set().union(*(refs for index, (_, refs) in enumerate(parsed) if index not in members)) | keep
+    outputs = [parsed[index][0] for index in best if parsed[index][0] in later]
+    body = [lines[index] for index in best]
+    setup = ["memo_in = float(0.0)", *(_renamed(line, root, "memo_in") for line in body)]
+    setup += [f"memo_{name} = {_renamed(name, root, 'memo_in')}" for name in outputs]
+    memo = [f"if {root} != memo_in or {root} == 0.0:", *("    " + line for line in body), f"    memo_in = {root}"]
+    memo += [f"    memo_{name} = {name}" for name in outputs] + [f"{name} = memo_{name}" for name in outputs]
+    after = [line for index, line in enumerate(lines) if index > root_at and index not in members]
+    return setup, lines[:root_at + 1] + memo + after
+
+
+def _scalar_root(name: str, line: str) -> bool:
+    """Whether a statement surely yields a float (value ``v``/distance ``d`` names, no vector built)."""
+    return name[0] in "vd" and "wp.vec" not in line and "wp.mat" not in line and "wp.quat" not in line
+
+
+def _renamed(text: str, old: str, new: str) -> str:
+    return re.sub(rf"\b{re.escape(old)}\b", new, text)
+
+
+def program_outputs(program: Program, key: str) -> set[str]:
+    """Names the epilogue reads: the design's sdf and the requested value's components and flag."""
+    value = program.outputs[key]
+    return set(_NAME.findall(" ".join([program.sdf, value.defined, *value.comps])))
 
 
 def _pick_lines(n: int) -> list[str]:
@@ -152,12 +210,12 @@ def _fractions_lines(program: Program, key: str, color: bool) -> tuple[list[str]
     return lines, len(value.comps)
 
 
-def _head(per_thread: list[str], per_row: list[str]) -> str:
+def _head(per_thread: list[str], per_column: list[str]) -> str:
     """The loop head with the hoisted statements in place (braces escaped for the later format)."""
     def block(lines: list[str], depth: int) -> str:
         return "\n".join(" " * depth + line.replace("{", "{{").replace("}", "}}") for line in lines)
 
-    head = LOOP_HEAD.replace("{per_thread}", block(per_thread, 0)).replace("{per_row}", block(per_row, 4))
+    head = LOOP_HEAD.replace("{per_thread}", block(per_thread, 0)).replace("{per_column}", block(per_column, 4))
     for axis, expression in zip("xyz", centre_components(), strict=True):
         head = head.replace(f"<p{axis}>", expression)
     return head
@@ -166,9 +224,11 @@ def _head(per_thread: list[str], per_row: list[str]) -> str:
 def render_inkjet_module(program: Program, key: str, color: bool) -> str:
     """Module source with the ``inkjet_tiles`` kernel for attribute ``key`` (fractions or RGBA)."""
     fraction_lines, n = _fractions_lines(program, key, color)
-    per_thread, per_row, per_voxel = hoist(program.lines)
+    per_thread, per_column, per_voxel = hoist(program.lines)
+    column_names = {line.split(" = ", 1)[0] for line in per_column}
+    memo_init, per_voxel = memoise_chain(per_voxel, program_outputs(program, key), column_names)
     accumulators = "\n".join(f"acc_w{m} = wp.float64(0.0)\nacc_r{m} = int(0)" for m in range(n))
-    target = TargetKernel("inkjet_tiles", SIGNATURE, _head(per_thread, per_row),
+    target = TargetKernel("inkjet_tiles", SIGNATURE, _head(per_thread + memo_init, per_column),
                           (*fraction_lines, *_allocate_lines(n)), tail=_store_sums(n), accumulators=accumulators,
                           depth=8, imports=IMPORTS)
     return render_target_kernel(replace(program, lines=per_voxel), target)
