@@ -91,6 +91,8 @@ class DesignApp(WebApp):
         state = self.state
         entry = self.fields.entry(state.attribute) if state.attribute else None
         state.materials = list(entry.materials) if entry is not None else []
+        if state.materials and state.material not in state.materials:
+            state.material = state.materials[0]
         material = state.material if state.material in state.materials else None
         transfer = TransferFunction(window=(float(state.tf_low) / 100, float(state.tf_high) / 100),
                                     opacity_low=float(state.op_low) / 100, opacity_high=float(state.op_high) / 100,

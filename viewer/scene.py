@@ -82,9 +82,9 @@ def _bar_title(settings: SceneSettings) -> str:
     entry = settings.entry
     if entry is None:
         return ""
-    what = f"{settings.material or (entry.materials[0] if entry.materials else '')} fraction" \
-        if entry.type == "fractions" else entry.name
-    return f"{what} ({entry.units})" if entry.units else what
+    if entry.type == "fractions":
+        return f"{settings.material or (entry.materials[0] if entry.materials else '')} fraction"
+    return f"{entry.name} ({entry.units})" if entry.units else entry.name
 
 
 def _clip_by(mesh, planes: list[SectionPlane], skip: SectionPlane | None = None):

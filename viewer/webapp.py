@@ -11,6 +11,8 @@ import contextlib
 import sys
 from collections.abc import Callable
 
+from wfab.errors import OutputError
+
 from .headless import import_pyvista, import_trame
 
 PANEL_STYLE = ("width: 340px; min-width: 340px; overflow-y: auto; padding: 10px; font: 13px sans-serif; "
@@ -101,10 +103,15 @@ class WebApp:
             print(f"wfab view: serving http://{host}:{self.server.port}/ (Ctrl-C stops)", flush=True)
 
         self.ctrl.on_server_ready.add(announce)
-        with _plain_argv():  # trame reads sys.argv for its own options; wfab's are not for it
-            self.server.start(port=port, host=host, open_browser=False, show_connection_info=False,
-                              timeout=0)
-        self.plotter.close()
+        try:
+            with _plain_argv():  # trame reads sys.argv for its own options; wfab's are not for it
+                self.server.start(port=port, host=host, open_browser=False, show_connection_info=False,
+                                  timeout=0)
+        except OSError as error:
+            raise OutputError(f"cannot serve on {host}:{port}: {error.strerror or error}", f"--port {port}",
+                              "pick another --port, or 0 for any free port") from error
+        finally:
+            self.plotter.close()
 
 
 @contextlib.contextmanager

@@ -1,13 +1,15 @@
 """What the output viewers read: G-code interpreted into extruding segments (layers, feature types,
 temperature, flow, width), inkjet and raster stacks read back to the same layer colours, the design probe
-giving wf.sample's values, and typed errors for unreadable input."""
+giving wf.sample's values, and typed errors for unreadable input or a port already taken."""
 
 import json
+import socket
 
 import numpy as np
 import pytest
 
 import wfab as wf
+from wfab.cli import main
 from wfab.compilers.base import compile_design
 from wfab.errors import DesignError, VolumeReadError
 from wfab.viewer.fields import DesignFields
@@ -135,3 +137,16 @@ def test_unknown_attribute_and_material_are_design_errors():
 
     with pytest.raises(DesignError, match="tango"):
         scalar_column(np.zeros((1, 2)), fields.entry("volume_fractions"), "tango")
+
+
+def test_port_in_use_is_one_line_error(tmp_path, capsys):
+    path = tmp_path / "part.gcode"
+    path.write_text("M83\nG1 X1 Y0 E0.1\n")
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        assert main(["view", str(path), "--port", str(port)]) == 1
+    error = capsys.readouterr().err
+    assert "OutputError" in error and f"127.0.0.1:{port}" in error and "--port" in error
+    assert len(error.strip().splitlines()) == 1

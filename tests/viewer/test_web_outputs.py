@@ -128,3 +128,4 @@ def test_view_of_a_folder_without_manifest_is_one_line_error(tmp_path, capsys):
     error = capsys.readouterr().err
     assert "VolumeReadError" in error and "manifest.json" in error and str(tmp_path) in error
     assert len(error.strip().splitlines()) == 1
+
