@@ -6,11 +6,13 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 import pyvista as pv
 from matplotlib import colormaps
 from PIL import Image
 
 import wfab as wf
+from wfab.cli import main
 from wfab.viewer import render_preview
 from wfab.viewer.fields import DesignFields
 from wfab.viewer.scene import SceneSettings, TransferFunction, draw_scene
@@ -89,9 +91,10 @@ def test_cli_section_view_without_display_warnings(tmp_path):
     assert near_viridis(pixels(tmp_path / "s.png")[:, :760], 0.75, 1.0) > 200
 
 
-def test_cli_unknown_view_is_one_line_error(tmp_path):
+def test_cli_unknown_view_is_refused(tmp_path, capsys):
     design = tmp_path / "d.py"
     design.write_text("import wfab as wf\ndesign = wf.sphere(5)\n")
-    result = subprocess.run([sys.executable, "-m", "wfab", "preview", str(design), "--view", "side",
-                             "-o", str(tmp_path / "s.png")], capture_output=True, text=True)
-    assert result.returncode != 0 and "side" in result.stderr
+    with pytest.raises(SystemExit) as exit_:
+        main(["preview", str(design), "--view", "side", "-o", str(tmp_path / "s.png")])
+    assert exit_.value.code != 0 and "side" in capsys.readouterr().err
+    assert not (tmp_path / "s.png").exists()
