@@ -24,6 +24,7 @@ from wfab.compilers.slicer.meshing import RegionMesher
 from wfab.compilers.slicer.options import (
     BINNINGS,
     COARSE_VOXEL_MM,
+    COLOR_VOXEL_MM,
     DEFAULT_FIELDS,
     DEFAULT_VOXEL_MM,
     SETTINGS,
@@ -83,7 +84,7 @@ def field_attribute(setting: str, options: SlicerOptions) -> str:
 class SlicerProjectCompiler(Compiler):
     """Shared plan/run of both slicer layouts; subclasses name the layout."""
 
-    requires = frozenset({"infill_density"})
+    requires = frozenset({"temperature", "flow_rate"})  # the default process pair; see required_attributes
     Options = SlicerOptions
     layout = ""
 
@@ -95,7 +96,7 @@ class SlicerProjectCompiler(Compiler):
     def plan(self, design, options: SlicerOptions, out: Path | None = None) -> SlicerPlan:
         setting = choose_setting(design, options)
         _check_options(options, out)
-        voxel = _voxel(options)
+        voxel = _voxel(options, setting)
         grid = region_grid(design, voxel)
         check_memory(grid, 13, f"{self.name} region grid")
         profile = load_profile(options.profile)
@@ -126,12 +127,13 @@ def _check_options(options: SlicerOptions, out: Path | None) -> None:
                         "name the output like part.3mf")
 
 
-def _voxel(options: SlicerOptions) -> tuple[float, float, float]:
+def _voxel(options: SlicerOptions, setting: str) -> tuple[float, float, float]:
     if options.voxel is not None and options.coarse:
         raise PlanError("give either voxel or coarse, not both", "slicer options", "drop one of them")
     if options.coarse:
         return (COARSE_VOXEL_MM,) * 3
-    return voxel_size(DEFAULT_VOXEL_MM if options.voxel is None else options.voxel)
+    default = COLOR_VOXEL_MM if setting == "color" else DEFAULT_VOXEL_MM
+    return voxel_size(default if options.voxel is None else options.voxel)
 
 
 class SlicerRun:
@@ -211,7 +213,14 @@ class SlicerRun:
                            "body_mesh_volume_mm3": body.volume, "regions_mesh_volume_mm3": total,
                            "relative_difference": (total - body.volume) / max(body.volume, 1e-12)},
                 "filaments": volume.extra.get("filaments"), "timings": self.timings,
-                "units": "mm, mm³, °C; flow as a multiplier"}
+                "units": "mm, mm³, °C; flow as a multiplier", "summary": _summary(plan.setting, regions, total, body)}
+
+
+def _summary(setting: str, regions: list[dict], total: float, body) -> str:
+    """One line for the CLI: region count, setting values and the tiling check."""
+    values = ", ".join(f"{r['value']:g}" if r["color"] is None else r["color"] for r in regions)
+    return (f"{len(regions)} region(s) of {setting}: {values}; region meshes {total:.0f} mm³ vs body "
+            f"{body.volume:.0f} mm³ ({100 * (total - body.volume) / max(body.volume, 1e-12):+.3f} %)")
 
 
 def _plain(value):

@@ -118,7 +118,8 @@ def _vertex_positions(shape, faces, voxels, vertex_of) -> np.ndarray:
     position[ids] = corner_zyx
     toward = np.zeros((count, 3))
     np.add.at(toward, ids, centre_zyx - corner_zyx)
-    copies = np.bincount(np.unique(np.stack([faces.ravel(), ids], -1), axis=0)[:, 0])[faces.ravel()]
+    pair = np.unique(faces.ravel().astype(np.int64) * count + ids)  # distinct (corner, vertex) pairs
+    copies = np.bincount(pair // count)[faces.ravel()]
     shared = np.zeros(count, bool)
     shared[ids[copies > 1]] = True
     norm = np.linalg.norm(toward, axis=1, keepdims=True)
@@ -127,39 +128,43 @@ def _vertex_positions(shape, faces, voxels, vertex_of) -> np.ndarray:
 
 
 def _triangulate(shape, faces, voxels, vertex_of, pairs, incidence, vertex_count):
-    """Two triangles per face; faces beside a doubled edge are fanned from their centre with a midpoint."""
+    """Two triangles per face; faces beside a doubled edge are fanned from their centre with a midpoint.
+
+    Returns:
+        ``(triangles (T, 3), new vertex positions (index units, z y x))``: midpoints, then face centres.
+    """
     face, slot = incidence[:, 0], incidence[:, 1]
     v1, v2 = vertex_of[face, slot], vertex_of[face, (slot + 1) % 4]
     key = np.minimum(v1, v2).astype(np.int64) * vertex_count + np.maximum(v1, v2)
     _, inverse, counts = np.unique(key[pairs[:, 0]], return_inverse=True, return_counts=True)
-    doubled = counts[inverse] > 1
-    midpoint = np.full((len(faces), 4), -1)
-    extra = []
+    doubled = pairs[counts[inverse] > 1]
     corner_zyx = np.stack(np.unravel_index(faces, np.array(shape) + 1), -1).astype(float)
-    for number, (first, second) in enumerate(pairs[doubled]):
-        f, s = incidence[first]
-        centre = np.array(np.unravel_index(voxels[f], shape)) + 0.5
-        mid = (corner_zyx[f, s] + corner_zyx[f, (s + 1) % 4]) / 2
-        extra.append(mid + NUDGE * (centre - mid) / np.linalg.norm(centre - mid))
-        index = vertex_count + number
-        midpoint[f, s] = index
-        g, t = incidence[second]
-        midpoint[g, t] = index
+    f, s = incidence[doubled[:, 0], 0], incidence[doubled[:, 0], 1]
+    centre = np.stack(np.unravel_index(voxels[f], shape), -1) + 0.5
+    middle = (corner_zyx[f, s] + corner_zyx[f, (s + 1) % 4]) / 2
+    away = centre - middle
+    middle += NUDGE * away / np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-12)
+    midpoint = np.full((len(faces), 4), -1)
+    new_ids = vertex_count + np.arange(len(doubled))
+    for column in (0, 1):
+        midpoint[incidence[doubled[:, column], 0], incidence[doubled[:, column], 1]] = new_ids
     plain = ~(midpoint >= 0).any(axis=1)
     quads = vertex_of[plain]
-    triangles = [quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]]
-    fan_faces = np.flatnonzero(~plain)
-    fan_triangles, fan_centres = [], []
-    for offset, f in enumerate(fan_faces):
-        ring = []
-        for s in range(4):
-            ring.append(vertex_of[f, s])
-            if midpoint[f, s] >= 0:
-                ring.append(midpoint[f, s])
-        centre_index = vertex_count + len(extra) + offset
-        fan_centres.append(corner_zyx[f].mean(axis=0))
-        fan_triangles += [(centre_index, ring[i], ring[(i + 1) % len(ring)]) for i in range(len(ring))]
-    if fan_triangles:
-        triangles.append(np.array(fan_triangles))
-    points = np.array(extra + fan_centres).reshape(-1, 3)
-    return np.concatenate(triangles).astype(np.int64), points
+    fans, fan_centres = _fans(np.flatnonzero(~plain), vertex_of, midpoint, vertex_count + len(doubled), corner_zyx)
+    triangles = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]], fans]).astype(np.int64)
+    return triangles, np.concatenate([middle.reshape(-1, 3), fan_centres])
+
+
+def _fans(fan_faces, vertex_of, midpoint, first_id, corner_zyx):
+    """Triangles fanning each face in ``fan_faces`` from a new centre vertex around its corners and midpoints."""
+    ring = np.stack([vertex_of[fan_faces], midpoint[fan_faces]], -1).reshape(-1, 8)  # corner, midpoint, ...
+    valid = ring >= 0
+    following = np.full(ring.shape, -1)
+    for position in range(8):
+        for offset in range(7, 0, -1):
+            other = (position + offset) % 8
+            following[:, position] = np.where(valid[:, other], other, following[:, position])
+    rows, positions = np.nonzero(valid)
+    centre_ids = first_id + np.arange(len(fan_faces))
+    fans = np.stack([centre_ids[rows], ring[rows, positions], ring[rows, following[rows, positions]]], -1)
+    return fans.reshape(-1, 3), corner_zyx[fan_faces].mean(axis=1).reshape(-1, 3)

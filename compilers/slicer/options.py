@@ -13,6 +13,8 @@ DEFAULT_FIELDS = {"fill_density": "infill_density", "temperature": "temperature"
 BINNINGS = ("uniform", "adaptive")
 COARSE_VOXEL_MM = 2.0
 DEFAULT_VOXEL_MM = 0.5
+COLOR_VOXEL_MM = 1.0
+"""Colour halftone cell: about two extrusion widths of a 0.4 mm nozzle."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -27,7 +29,8 @@ class SlicerOptions:
             solid_layers need one (its values are rounded to whole counts).
         binning: ``uniform`` (equal value steps between the body's minimum and maximum) or ``adaptive``
             (equal voxel counts: edges at the field's quantiles over the body).
-        voxel: Region grid pitch in mm (one number for x, y, z, or three).
+        voxel: Region grid pitch in mm (one number for x, y, z, or three); 0.5 mm for fields, 1 mm for colour
+            (the halftone cell) when None.
         coarse: A 2 mm region grid (fast previews and tests).
         device: Warp device (cpu, cuda, cuda:0); CUDA when available if None.
         profile: Slicer profile: a built-in name (``mk3s``) or a PrusaSlicer ``.ini`` file.

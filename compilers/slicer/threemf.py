@@ -8,7 +8,6 @@ Archives are deflated with fixed member timestamps (same input, same bytes) and 
 
 from __future__ import annotations
 
-import io
 import os
 import secrets
 import zipfile
@@ -42,17 +41,15 @@ Member = tuple[str, "bytes | str"]
 
 
 def vertex_lines(vertices: np.ndarray) -> str:
-    """``<vertex x y z/>`` lines (mm, 6 significant decimals)."""
-    buffer = io.StringIO()
-    np.savetxt(buffer, np.asarray(vertices, np.float64), fmt='    <vertex x="%.6g" y="%.6g" z="%.6g"/>')
-    return buffer.getvalue()
+    """``<vertex x y z/>`` lines (mm, 6 significant digits), formatted in one C-level operation."""
+    rows = np.asarray(vertices, np.float64)
+    return ('    <vertex x="%.6g" y="%.6g" z="%.6g"/>\n' * len(rows)) % tuple(rows.ravel().tolist())
 
 
-def triangle_lines(faces: np.ndarray, extra: str = "") -> str:
-    """``<triangle v1 v2 v3/>`` lines; ``extra`` is appended inside each element (e.g. a paint attribute)."""
-    buffer = io.StringIO()
-    np.savetxt(buffer, np.asarray(faces, np.int64), fmt=f'    <triangle v1="%d" v2="%d" v3="%d"{extra}/>')
-    return buffer.getvalue()
+def triangle_lines(faces: np.ndarray) -> str:
+    """``<triangle v1 v2 v3/>`` lines."""
+    rows = np.asarray(faces, np.int64)
+    return ('    <triangle v1="%d" v2="%d" v3="%d"/>\n' * len(rows)) % tuple(rows.ravel().tolist())
 
 
 def concatenate(parts: Sequence[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray, list[tuple[int, int]]]:
@@ -130,7 +127,7 @@ def write_package(path: Path, members: Iterable[Member]) -> Path:
             for name, content in members:
                 info = zipfile.ZipInfo(name, FIXED_DATE)
                 info.compress_type, info.external_attr = zipfile.ZIP_DEFLATED, 0o644 << 16
-                archive.writestr(info, content.encode() if isinstance(content, str) else content, compresslevel=6)
+                archive.writestr(info, content.encode() if isinstance(content, str) else content, compresslevel=1)
         os.replace(partial, path)
     except OSError as error:
         partial.unlink(missing_ok=True)
