@@ -29,8 +29,8 @@ class AttributeEntry:
         key: ``name:type``.
         name: Attribute name.
         type: ``scalar``, ``vec3``, ``rgba`` or ``fractions``.
-        role: ``design`` (source or intent, as written in the design) or ``realization`` (added by the
-            resolver for the target).
+        role: ``design`` (source or intent, as written in the design) or ``realization`` (what the target
+            requires, as the resolver supplies it: translated, or authored where the design gives it).
         units: Display units ("" when none are registered).
         materials: Component order of a fractions attribute.
     """
@@ -84,10 +84,10 @@ class DesignFields:
 
     def __init__(self, design, target: str | None = None, workflow: str | None = None, device: str | None = None):
         self.design, self.target, self.device = design, target, device
-        self.viewed, self.chain = design, ""
+        self.viewed, self.chain, required = design, "", set()
         if target:
-            self.viewed, self.chain = _resolve(design, target, workflow)
-        own = _entries(design, "design", set())
+            self.viewed, self.chain, required = _resolve(design, target, workflow)
+        own = [e for e in _entries(design, "design", set()) if e.name not in required]
         self.entries = own + _entries(self.viewed, "realization", {e.key for e in own})
         if design.bounds() is None:
             raise DesignError("the design is unbounded, so it cannot be previewed", where=design.node.label(),
@@ -144,7 +144,8 @@ def _resolve(design, target: str, workflow: str | None):
 
     compiler = get_compiler(target)
     required = compiler.required_attributes(design, compiler.make_options())
-    return resolve_for(design, required, workflow), explain_chain(design, required, workflow)
+    names = {str(name).split(":")[0] for name in required}
+    return resolve_for(design, required, workflow), explain_chain(design, required, workflow), names
 
 
 def display_scalars(image, entry: AttributeEntry, material: str | None = None) -> None:
