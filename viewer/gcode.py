@@ -10,6 +10,7 @@ Coordinates are millimetres.
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,7 +26,8 @@ MOVES = {"G0", "G1", "G2", "G3"}
 @dataclass
 class Toolpath:
     """Extruding segments of a G-code file: per segment start/end (mm), layer, feature type index,
-    temperature (degC, NaN if never set), flow (%), extrusion width and layer height (mm, NaN if unknown)."""
+    temperature (degC, NaN if never set), flow (M221 %), extrusion width and layer height (mm, NaN if unknown)
+    and extrusion (filament mm per mm of path: where a slicer puts the flow into E)."""
 
     path: Path
     start: np.ndarray
@@ -36,6 +38,7 @@ class Toolpath:
     flow: np.ndarray
     width: np.ndarray
     height: np.ndarray
+    extrusion: np.ndarray
     features: list[str]
     layer_z: list[float]
 
@@ -118,9 +121,9 @@ class _Reader:
             extruded = words["E"] - state.e if state.absolute_e else words["E"]
             state.e = words["E"] if state.absolute_e else state.e + words["E"]
         if extruded > 0 and state.position[:2] != start[:2]:
-            self.segment(start, list(state.position))
+            self.segment(start, list(state.position), extruded)
 
-    def segment(self, start: list[float], end: list[float]) -> None:
+    def segment(self, start: list[float], end: list[float], extruded: float) -> None:
         state = self.state
         if state.layer < 0 or (not state.marked_layers and abs(end[2] - state.layer_z[-1]) > 1e-6):
             state.layer += 1
@@ -129,7 +132,7 @@ class _Reader:
             self.features.append(state.feature)
         self.rows.append((*start, *end, max(state.layer, 0), self.features.index(state.feature),
                           state.temperature.get(state.tool, np.nan), state.flow.get(state.tool, 100.0),
-                          state.width, state.height))
+                          state.width, state.height, extruded / math.dist(start, end)))
 
 
 def _number(text: str, default: float) -> float:
@@ -171,4 +174,4 @@ def read_gcode(path: str | Path) -> Toolpath:
     return Toolpath(path, rows[:, 0:3].astype(np.float32), rows[:, 3:6].astype(np.float32),
                     rows[:, 6].astype(np.int32), rows[:, 7].astype(np.int32), rows[:, 8].astype(np.float32),
                     rows[:, 9].astype(np.float32), rows[:, 10].astype(np.float32), rows[:, 11].astype(np.float32),
-                    reader.features, reader.state.layer_z)
+                    rows[:, 12].astype(np.float32), reader.features, reader.state.layer_z)

@@ -26,7 +26,8 @@ FEATURE_COLOURS = {  # PrusaSlicer's preview colours for its feature names; othe
 TAB10 = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
          (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)]
 COLOUR_BY = {"temperature": ("temperature", "temperature (degC)"), "flow": ("flow", "flow (%)"),
-             "width": ("width", "extrusion width (mm)")}
+             "width": ("width", "extrusion width (mm)"),
+             "extrusion": ("extrusion", "extrusion (filament mm per mm)")}
 
 
 def hex_colour(rgb) -> str:
@@ -185,8 +186,8 @@ class ToolpathApp(WebApp):
         with self.row("Only this layer"):
             html.Input(type="checkbox", v_model=("only_layer",), id="only_layer")
         with self.row("Colour by"), html.Select(v_model=("colour_by",), id="colour_by"):
-            options(html, [("feature", "feature type"), ("temperature", "temperature"), ("flow", "flow"),
-                           ("width", "extrusion width")])
+            options(html, [("feature", "feature type"), ("temperature", "temperature"), ("flow", "flow (M221)"),
+                           ("extrusion", "extrusion per mm"), ("width", "extrusion width")])
         self.camera_select()
         html.H4("Feature types", style="margin: 10px 0 2px 0;")
         self.legend()

@@ -56,6 +56,7 @@ def test_unmarked_gcode_layers_by_height_absolute_and_relative(tmp_path):
     np.testing.assert_allclose(toolpath.end[4], [0, 5, 0.6])
     assert toolpath.temperature.tolist() == [200, 200, 200, 250, 250]  # T1 has its own temperature
     assert toolpath.flow.tolist() == [100, 100, 100, 90, 90]
+    np.testing.assert_allclose(toolpath.extrusion, [0.1, 0.1, 0.1, 0.5 / np.hypot(5, 5), 0.05], rtol=1e-6)
     assert np.isnan(toolpath.width).all() and toolpath.features == [""]
 
 
