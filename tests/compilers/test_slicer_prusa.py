@@ -142,21 +142,37 @@ def test_infill_density_regions_are_sliced_with_their_density(tmp_path):
     assert densities == pytest.approx(expected, abs=0.01)
     lines, console, info = slice_project(out, tmp_path)
     assert "manifold = yes" in info and "number_of_parts =  2" in info
-    length = _infill_length_by_side(lines)
+    length = _length_by_side(lines, ("Internal infill",))
     ratio = length[1] / length[0]
     assert ratio == pytest.approx(densities[1] / densities[0], rel=0.2)
     assert manifest.data["regions"][0]["value"] == densities[0]
 
 
-def _infill_length_by_side(lines):
-    """Sparse infill extrusion length (mm) with x < 0 and x > 0 (design frame; the bins meet at x = 0)."""
+@needs_prusa
+def test_perimeter_regions_are_sliced_with_their_wall_count(tmp_path):
+    wf.declare_attribute("wall_count", "scalar", "perimeters", (0, 20), "perimeter loops")
+    design = wf.box((90, 24, 4)).with_attribute("wall_count", wf.where(wf.X < 0, 2.0, 5.0))
+    out = tmp_path / "walls.3mf"
+    wf.compile(design, "prusaslicer", out, setting="perimeters", field="wall_count", regions=2, voxel=1.0,
+               device="cpu")
+    volumes, _ = read_project(out)
+    assert [meta["perimeters"] for meta, _ in volumes] == ["2", "5"]
+    lines, console, info = slice_project(out, tmp_path)
+    assert "manifold = yes" in info and "number_of_parts =  2" in info
+    walls = _length_by_side(lines, ("Perimeter", "External perimeter"))
+    assert walls[1] / walls[0] == pytest.approx(5 / 2, rel=0.2)
+
+
+def _length_by_side(lines, kinds):
+    """Extrusion length (mm) of the given ``;TYPE:`` kinds with x < 0 and x > 0 (design frame), away from the
+    middle, where the two halves' regions meet."""
     length, kind, last = [0.0, 0.0], "", None
     for line in lines:
         if line.command == (";", None) and line.comment.startswith("TYPE:"):
             kind = line.comment[5:]
         elif line.command == ("G", 1) and "X" in line.params and "Y" in line.params:
             point = np.array([line.params["X"] - BED_CENTRE_X, line.params["Y"]])
-            if last is not None and kind == "Internal infill" and line.params.get("E", 0) > 0 and abs(point[0]) > 3:
+            if last is not None and kind in kinds and line.params.get("E", 0) > 0 and abs(point[0]) > 3:
                 length[int(point[0] > 0)] += float(np.linalg.norm(point - last))
             last = point
     return length
