@@ -3,7 +3,7 @@
 Prints wall time, per-stage times (layer grids, contours and infill, ordering, sampling, process, writing),
 layer-grid samples/s, G-code lines/s, peak RSS and the process report summary. A first small compile loads
 the kernels outside the timing. Usage:
-python bench/bench_mex.py [--device cpu|cuda] [--pitch-fraction 0.5] [--printer generic_marlin]
+python bench/bench_mex.py [--device cpu|cuda] [--pitch-fraction 1.0] [--printer generic_marlin]
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--device", default=None)
-    parser.add_argument("--pitch-fraction", type=float, default=0.5)
+    parser.add_argument("--pitch-fraction", type=float, default=1.0)
     parser.add_argument("--printer", default="generic_marlin")
     args = parser.parse_args()
     design = runpy.run_path(str(ROOT / "examples" / "13_insole.py"))["design"]

@@ -32,7 +32,7 @@ from .planning import MexOptions, MexPlan, make_plan, required_attributes
 from .process import PathMoves, bead_area, layer_moves
 from .report import ProcessReport, summary
 from .thermal import NozzleModel
-from .toolpaths import LayerPaths, PathSettings, assign_tools, layer_windows, mean_along, plan_layer
+from .toolpaths import LayerPaths, PathSettings, assign_tools, layer_windows, mean_along_paths, plan_layer
 
 STAGES = ("layer grids", "contours and infill", "ordering", "sampling", "process", "writing")
 
@@ -213,8 +213,8 @@ class MexRun:
 
         finite = np.nan_to_num(temperature) if temperature is not None else None
 
-        def temperature_of(path: ToolPath) -> float:
-            return float(mean_along(finite, self.frame, path, 2.0))
+        def temperature_of(group: list[ToolPath]) -> np.ndarray:
+            return mean_along_paths(finite, self.frame, group)
 
         ordered = order_layer(paths, self.position, self.plan.options.seam, temperature_of if weight else None, weight)
         if p.tools:

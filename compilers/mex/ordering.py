@@ -1,9 +1,10 @@
 """Path ordering within a layer: groups (tool, then feature order), nearest neighbour, then 2-opt (mm).
 
 The nearest-neighbour cost is travel distance plus ``thermal_weight`` mm per °C of change in the paths'
-mean requested temperature, so a layer sweeps through its temperature field instead of jumping about.
-Closed loops start at their seam: the vertex nearest to where the nozzle is (``nearest``) or the rearmost
-vertex (largest y, ``aligned``), so seams line up from layer to layer. Open paths may run either way.
+mean requested temperature (``temperature_of(paths)`` gives one per path), so a layer sweeps through its
+temperature field instead of jumping about. Closed loops start at their seam: the vertex nearest to where
+the nozzle is (``nearest``) or the rearmost vertex (largest y, ``aligned``), so seams line up from layer
+to layer. Open paths may run either way.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ TWO_OPT_PASSES = 2
 
 
 def order_layer(paths: list[ToolPath], position: np.ndarray, seam: str = "nearest",
-                temperature_of: Callable[[ToolPath], float] | None = None,
+                temperature_of: Callable[[list[ToolPath]], np.ndarray] | None = None,
                 thermal_weight: float = 0.0) -> list[ToolPath]:
     """All of a layer's paths in printing order, starting from ``position`` (x, y mm)."""
     ordered: list[ToolPath] = []
@@ -28,7 +29,7 @@ def order_layer(paths: list[ToolPath], position: np.ndarray, seam: str = "neares
     key = lambda p: (p.tool, p.order)  # noqa: E731
     for _, group in groupby(sorted(paths, key=key), key=key):
         group = list(group)
-        temps = np.array([temperature_of(p) for p in group]) if temperature_of and thermal_weight else None
+        temps = temperature_of(group) if temperature_of and thermal_weight else None
         chain = _nearest_neighbour(group, here, seam, temps, thermal_weight)
         if temps is None and not any(p.closed for p in chain):
             chain = two_opt(chain, here)

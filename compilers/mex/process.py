@@ -78,8 +78,32 @@ def layer_moves(design, paths: list[ToolPath], z: float, fields: ProcessFields, 
     _check_defined(design, sample, own, fields)
     state = _state(sample, fields)
     breaks = _breaks(sample.segment, state, fields)
-    return [_path_moves(path, sample.points[:, :2], state, breaks, first_sample[a], first_sample[b - 1], fields)
-            for path, a, b in zip(paths, bounds[:-1], bounds[1:], strict=True)]
+    starts, ends = first_sample[bounds[:-1]], first_sample[bounds[1:] - 1]
+    return _split_moves(paths, sample.points[:, :2].astype(np.float64), state, breaks & own, starts, ends)
+
+
+def _split_moves(paths, xy, state, breaks, starts, ends) -> list[PathMoves]:
+    """All paths' moves at once: from every selected sample to the next within the same path."""
+    selected = breaks.copy()
+    selected[starts] = selected[ends] = True
+    index = np.flatnonzero(selected)
+    is_end = np.zeros(len(xy), bool)
+    is_end[ends] = True
+    a, b = index[:-1][~is_end[index[:-1]]], index[1:][~is_end[index[:-1]]]
+    path_of = np.searchsorted(ends, a, side="left")
+    means = {k: _run_means(v, a, b) for k, v in state.items()}
+    deviation = _move_deviation(state["flow"], a, b, means["flow"])
+    worst = np.zeros(len(paths))
+    np.maximum.at(worst, path_of, deviation)
+    cuts = np.cumsum(np.bincount(path_of, minlength=len(paths)))[:-1]
+    length = np.linalg.norm(xy[b] - xy[a], axis=1)
+    pieces = {k: np.split(v, cuts) for k, v in {"length": length, **means, "a": a}.items()}
+    out = []
+    for p, path in enumerate(paths):
+        points = np.vstack([xy[pieces["a"][p]], xy[ends[p]][None, :]])
+        out.append(PathMoves(path, points, pieces["length"][p], pieces["temperature"][p], pieces["flow"][p],
+                             pieces["fractions"][p], float(worst[p])))
+    return out
 
 
 def _first_samples(segment: np.ndarray, vertex_count: int) -> np.ndarray:
@@ -138,28 +162,22 @@ def _breaks(segment: np.ndarray, state: dict[str, np.ndarray], fields: ProcessFi
     return brk
 
 
-def _path_moves(path: ToolPath, xy: np.ndarray, state, breaks, first: int, last: int,
-                fields: ProcessFields) -> PathMoves:
-    index = first + np.flatnonzero(breaks[first:last + 1])
-    index = np.unique(np.concatenate([[first], index, [last]]))
-    points = xy[index].astype(np.float64)
-    length = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    means = {k: _run_means(v[first:last + 1], index - first) for k, v in state.items()}
-    flow_dev = _run_deviation(state["flow"][first:last + 1], index - first, means["flow"])
-    return PathMoves(path, points, length, means["temperature"], means["flow"], means["fractions"], flow_dev)
-
-
-def _run_means(values: np.ndarray, index: np.ndarray) -> np.ndarray:
-    """Mean of ``values[index[i] .. index[i + 1]]`` (both ends included) for every move ``i``."""
+def _run_means(values: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Mean of ``values[a[i] .. b[i]]`` (both ends included) for every move ``i``."""
     flat = values.ndim == 1
     columns = values[:, None] if flat else values
     total = np.vstack([np.zeros((1, columns.shape[1])), np.cumsum(columns, axis=0)])
-    means = (total[index[1:] + 1] - total[index[:-1]]) / (index[1:] - index[:-1] + 1)[:, None]
+    means = (total[b + 1] - total[a]) / (b - a + 1)[:, None]
     return means[:, 0] if flat else means
 
 
-def _run_deviation(values: np.ndarray, index: np.ndarray, means: np.ndarray) -> float:
-    if len(index) < 2:
-        return 0.0
-    move = np.clip(np.searchsorted(index, np.arange(len(values)), side="right") - 1, 0, len(means) - 1)
-    return float(np.max(np.abs(values - np.reshape(means, -1)[move])))
+def _move_deviation(values: np.ndarray, a: np.ndarray, b: np.ndarray, means: np.ndarray) -> np.ndarray:
+    """Per move, the largest difference between a sample on it (start to before its end) and its mean."""
+    if len(a) == 0:
+        return np.zeros(0)
+    counts = b - a
+    sample = np.repeat(a, counts) + np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    move = np.repeat(np.arange(len(a)), counts)
+    worst = np.zeros(len(a))
+    np.maximum.at(worst, move, np.abs(values[sample] - means[move]))
+    return worst

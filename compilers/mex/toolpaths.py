@@ -129,12 +129,14 @@ def infill_paths(window: LayerWindow, sdf: np.ndarray, frame: LayerFrame, settin
     return rectilinear(sdf, solid, np.nan_to_num(density), frame, level, axis, settings.width)
 
 
-def mean_along(field: np.ndarray, frame: LayerFrame, path: ToolPath, step: float) -> np.ndarray:
-    """Mean of a layer field (scalar [ny, nx] or vector [ny, nx, k]) along a path, sampled every ``step`` mm."""
-    points = densify(path.points, step)
-    if field.ndim == 2:
-        return np.asarray(bilinear(field, frame, points).mean())
-    return np.array([bilinear(field[..., c], frame, points).mean() for c in range(field.shape[2])])
+def mean_along_paths(field: np.ndarray, frame: LayerFrame, paths: list[ToolPath]) -> np.ndarray:
+    """Per path, the mean of a scalar layer field over its vertices and segment midpoints."""
+    if not paths:
+        return np.zeros(0)
+    points = [np.vstack([p.points, (p.points[1:] + p.points[:-1]) / 2]) for p in paths]
+    counts = np.array([len(q) for q in points])
+    values = bilinear(field, frame, np.vstack(points))
+    return np.add.reduceat(values, np.concatenate([[0], np.cumsum(counts)[:-1]])) / counts
 
 
 def assign_tools(paths: list[ToolPath], fractions: np.ndarray, frame: LayerFrame, step: float) -> list[ToolPath]:
