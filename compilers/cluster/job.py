@@ -29,8 +29,8 @@ import numpy as np
 
 from wfab.compilers.base import Manifest, Progress
 from wfab.compilers.cluster.data import pack_design_data
-from wfab.compilers.cluster.records import finished_records, records_folder
-from wfab.compilers.cluster.task import DIGITS, PROGRESS_TOPIC, JobSpec, run_range, slice_name
+from wfab.compilers.cluster.records import finished_records, records_folder, resumable
+from wfab.compilers.cluster.task import DIGITS, PROGRESS_TOPIC, JobSpec, run_range, slice_name, summary
 from wfab.compilers.inkjet.compiler import InkjetRun
 from wfab.compilers.inkjet.slab_kernel import TILE
 from wfab.compilers.shared.materials import palette_rgba
@@ -135,8 +135,8 @@ class ClusterJob:
         self.staging.chmod(0o777 & ~current_umask())
         if not self.resume:
             return {}
-        done = finished_records(self.staging, self.job.options.prefix, DIGITS)
-        return {k0: record for k0, record in done.items() if (k0, int(record["k1"])) in self.ranges}
+        return resumable(finished_records(self.staging, self.job.options.prefix, DIGITS), self.ranges,
+                         self._chained())
 
     def _run_tasks(self, done: dict[int, dict]) -> list[dict]:
         """Submit the unfinished z-ranges (chained where layers carry state) and gather every record."""
@@ -145,7 +145,7 @@ class ClusterJob:
         chained = self._chained()
         payloads = pack_design_data(self.plan.design) if len(done) < len(self.ranges) else []
         data = self.client.scatter(payloads) if payloads else []
-        futures, below = [], None
+        futures, below = [], None  # the client keeps summaries only: carried states are released once used
         for k0, k1 in self.ranges:
             if k0 in done:
                 below = done[k0]
@@ -153,7 +153,8 @@ class ClusterJob:
                 continue
             below = self.client.submit(run_range, self.job, k0, k1, data, below if chained else None,
                                        key=f"wfab-{self.job.key}-{k0:07d}", pure=False)
-            futures.append(below)
+            futures.append(self.client.submit(summary, below, k1 == self.job.layers,
+                                              key=f"wfab-summary-{self.job.key}-{k0:07d}", pure=False))
         self._report()
         self.client.subscribe_topic(PROGRESS_TOPIC, self._on_event)
         records = dict(done)
@@ -161,7 +162,8 @@ class ClusterJob:
             for future in as_completed(futures):
                 record = future.result()
                 records[int(record["k0"])] = record
-                self._fractions[int(record["k0"])] = 1.0
+                with self._lock:
+                    self._fractions[int(record["k0"])] = 1.0
                 self._report()
         except KilledWorker as error:
             raise ClusterError(f"workers died running {error.task}; finished tasks are kept", str(self.out),
@@ -196,7 +198,7 @@ class ClusterJob:
         archive and manifest; the output appears when that folder is renamed, then the job's folder goes."""
         self.progress("encode", 0.0)
         voxels = VoxelRun(self.plan, None, self.progress, TILE)
-        voxels.absorb([record["partial"] for record in records], records[-1]["carry"])
+        voxels.absorb([record["partial"] for record in records], records[-1].get("carry"))
         with staged_output(self.out, self.force) as final:
             files, stack = self._arrange_slices(records, final)
             manifest = _MergedInkjetRun(self.plan, self.out, voxels)._manifest(final, files, stack, started)

@@ -23,7 +23,7 @@ import numpy as np
 
 from wfab.compilers.cluster.connect import THREADS_ENV
 from wfab.compilers.cluster.data import DataPayload, install
-from wfab.compilers.cluster.records import records_folder, save_record
+from wfab.compilers.cluster.records import drop_carry, records_folder, save_record
 from wfab.compilers.inkjet.options import InkjetOptions
 from wfab.compilers.shared.voxel_run import VoxelRun
 from wfab.errors import OutputError
@@ -124,7 +124,14 @@ def run_range(job: JobSpec, k0: int, k1: int, data: list[DataPayload], below: di
               "carry": voxels.carry(), "wall_s": time.perf_counter() - started,
               "worker": getattr(_this_worker(), "address", "")}
     save_record(staging, record)
+    if below is not None:
+        drop_carry(staging, int(below["k0"]))
     return record
+
+
+def summary(record: dict, keep_carry: bool = False) -> dict:
+    """The record without its carried state (what the client gathers; the state goes task to task)."""
+    return {key: value for key, value in record.items() if key != "carry" or keep_carry}
 
 
 def _write_slices(job: JobSpec, plan, voxels: VoxelRun, k0: int, k1: int):

@@ -209,6 +209,8 @@ def test_resume_after_the_client_died(client, tmp_path, tmp_path_factory):
     done = finished_records(staging, "slice_", 5)
     stamps = {k0: (staging / f"slice_{k0:05d}.png").stat().st_mtime_ns for k0 in done}
     assert not out.exists() and done
+    carries = sorted(path.name for path in (staging / ".wfab-tasks").glob("carry_*.npz"))
+    assert len(carries) <= 2 and f"carry_{max(done):07d}.npz" in carries  # spent carried states are removed
     wf.compile(design, target="inkjet", out=out, dither="error-diffusion", voxel=VOXEL, client=client, resume=True)
     assert fingerprint(out) == expected
     assert {k0: (out / f"slice_{k0:05d}.png").stat().st_mtime_ns for k0 in done} == stamps  # not recomputed
