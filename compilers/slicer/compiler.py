@@ -2,7 +2,8 @@
 
 Stages: sample the resolved design on the region grid (``sample``), bin the field or halftone the colour
 into regions, mesh each region (``mesh``), write the project (``write``). The manifest (also stored in the
-project as ``Metadata/wfab_manifest.json``) lists every region with its field range, setting, voxel count
+project as ``Metadata/wfab_manifest.json``, without the timings, so a project is byte-identical for the same
+design and options) lists every region with its field range, setting, voxel count
 and mesh volume, and the sum of region volumes against the body's own mesh volume (mm³).
 """
 
@@ -193,7 +194,8 @@ class SlicerRun:
                        virtual_extruders=plan.setting == "temperature")
 
     def _members(self, project: Project, data: dict):
-        extra = [("Metadata/wfab_manifest.json", json.dumps(data, indent=2, default=_plain))]
+        stored = {key: value for key, value in data.items() if key != "timings"}  # same design, same bytes
+        extra = [("Metadata/wfab_manifest.json", json.dumps(stored, indent=2, default=_plain))]
         if self.layout == "orca":
             return orca_members(project, extra)
         return prusa_members(project, self.plan.profile, extra)

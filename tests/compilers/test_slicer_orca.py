@@ -94,3 +94,16 @@ def test_orca_per_part_infill_keys(tmp_path):
     density = 15 + 30 * (x + 20) / 40
     assert densities == pytest.approx([density[density < 30].mean(), density[density >= 30].mean()], abs=0.01)
     assert all(v["extruder"] == "1" for v in values)
+
+
+COLOUR = wf.box((24, 16, 3)).with_attribute("color_rgb", wf.vec3(wf.clamp((wf.X + 12) / 24, 0, 1), 0.3, 0.6))
+BLOB = wf.union(wf.sphere(9), wf.box((30, 6, 6)).translate((10, 0, 0)), k=2).with_attribute("infill_density",
+                                                                                          20 + wf.X)
+
+
+@pytest.mark.parametrize(("target", "design"), [("orcaslicer", COLOUR), ("prusaslicer", BLOB)])
+def test_projects_are_byte_identical_for_the_same_design(tmp_path, target, design):
+    first, second = tmp_path / "a.3mf", tmp_path / "b.3mf"
+    for out in (first, second):
+        wf.compile(design, target, out, voxel=2.0, device="cpu", dither="stochastic", seed=3)
+    assert first.read_bytes() == second.read_bytes()
