@@ -12,7 +12,22 @@ from wfab.ir import Node
 from .codegen import AttrRequest, Program, lower
 from .device import init_warp
 from .module_cache import load_generated
-from .render import render_module
+from .render import GRID_SIGNATURE, TargetKernel, module_header, render_module, render_target_kernel, store_lines
+
+# The CPU grid kernel: one thread per row of voxels (Warp's CPU launch costs about as much per thread as a
+# simple design costs per voxel, so a row loop halves the CPU time); CUDA keeps one thread per voxel.
+ROW_SIGNATURE = GRID_SIGNATURE.replace("defined_out: wp.array4d(dtype=wp.uint8)",
+                                       "defined_out: wp.array4d(dtype=wp.uint8), nx: int")
+ROW_HEAD = "k, j = wp.tid()\nfor i in range(nx):\n    p = {centre}"
+
+
+def render_row_kernel(program: Program) -> str:
+    """Source of the ``sample_rows`` kernel (without the module header) for a grid-mode program."""
+    target = TargetKernel("sample_rows", ROW_SIGNATURE, ROW_HEAD, tuple(store_lines(program, "k, j, i")), depth=4)
+    source, header = render_target_kernel(program, target), module_header(program)
+    if not source.startswith(header):
+        raise AssertionError("render_target_kernel no longer starts with module_header")
+    return source[len(header):]
 
 
 def _wrap(array: np.ndarray, dtype, device: str):
@@ -31,7 +46,7 @@ class CompiledDesign:
         self.program: Program = lower(root, self.requests)
         grid = lower(root, self.requests, grid_mode=True)
         self.grid_program: Program = grid if grid.slab_providers else self.program
-        self.source = render_module(self.program, self.grid_program)
+        self.source = render_module(self.program, self.grid_program) + render_row_kernel(self.grid_program)
         self.module = load_generated(self.source)
         self.params = np.asarray(self.program.params or [0.0], dtype=np.float32)
         self.width = sum(r.width for r in self.requests)
@@ -78,10 +93,13 @@ class CompiledDesign:
         defined = np.empty((nz, ny, nx, max(len(self.requests), 1)), np.uint8)
         params = self.params_on(device)
         outs = [_wrap(a, t, device) for a, t in ((sdf, wp.float32), (values, wp.float32), (defined, wp.uint8))]
-        wp.launch(self.module.sample_grid, dim=(nz, ny, nx),
-                  inputs=[wp.vec3(*origin), wp.vec3(*spacing), int(z0), params, *outs,
-                          *self.inputs_on(device, self.grid_program),
-                          *slab_inputs(self.grid_program, device, origin, spacing, z0, shape)], device=device)
+        inputs = [*self.inputs_on(device, self.grid_program),
+                  *slab_inputs(self.grid_program, device, origin, spacing, z0, shape)]
+        head = [wp.vec3(*origin), wp.vec3(*spacing), int(z0), params, *outs]
+        if device == "cpu":
+            wp.launch(self.module.sample_rows, dim=(nz, ny), inputs=[*head, int(nx), *inputs], device=device)
+        else:
+            wp.launch(self.module.sample_grid, dim=(nz, ny, nx), inputs=[*head, *inputs], device=device)
         if device != "cpu":
             sdf, values, defined = (o.numpy() for o in outs)
         return sdf, values, defined
