@@ -136,7 +136,7 @@ def _add_volume(plotter, image, settings: SceneSettings, clim) -> None:
     if "rgb" in image.point_data:
         alpha = np.where(inside, int(255 * tf.opacity_high), 0).astype(np.uint8)
         pv_image.point_data["rgba"] = np.column_stack([np.asarray(image.point_data["rgb"]), alpha])
-        plotter.add_volume(pv_image, scalars="rgba", show_scalar_bar=False)
+        _clip_volume(plotter.add_volume(pv_image, scalars="rgba", show_scalar_bar=False), settings.planes)
         return
     if clim is None:
         pv_image.point_data["geometry"] = np.where(inside, 1.0, 0.0).astype(np.float32)
@@ -150,6 +150,18 @@ def _add_volume(plotter, image, settings: SceneSettings, clim) -> None:
                                scalar_bar_args={**BAR, "title": _bar_title(settings)})
     actor.GetProperty().SetScalarOpacity(_opacity_function(clim, tf))
     actor.GetProperty().SetScalarOpacityUnitDistance(float(min(image.spacing)))
+    _clip_volume(actor, settings.planes)
+
+
+def _clip_volume(actor, planes: list[SectionPlane]) -> None:
+    """Remove the volume above each section plane (as the surface is clipped), so the cuts are visible."""
+    from vtkmodules.vtkCommonDataModel import vtkPlane
+
+    for section in planes:
+        plane = vtkPlane()
+        plane.SetOrigin(*section.origin)
+        plane.SetNormal(*(-c for c in section.normal))  # the mapper keeps the side the normal points to
+        actor.GetMapper().AddClippingPlane(plane)
 
 
 def _opacity_function(clim, tf: TransferFunction):

@@ -15,7 +15,7 @@ import wfab as wf
 from wfab.cli import main
 from wfab.viewer import render_preview
 from wfab.viewer.fields import DesignFields
-from wfab.viewer.scene import SceneSettings, TransferFunction, draw_scene
+from wfab.viewer.scene import SceneSettings, SectionPlane, TransferFunction, draw_scene
 
 
 def red_to_blue_bar():
@@ -98,3 +98,19 @@ def test_cli_unknown_view_is_refused(tmp_path, capsys):
         main(["preview", str(design), "--view", "side", "-o", str(tmp_path / "s.png")])
     assert exit_.value.code != 0 and "side" in capsys.readouterr().err
     assert not (tmp_path / "s.png").exists()
+
+
+def test_volume_rendering_is_cut_open_by_a_section_plane():
+    fields = DesignFields(hard_core_sphere(), device="cpu")
+    image = fields.sample_image(40)
+    shots = []
+    for planes in ([], [SectionPlane("z", 0.0)]):
+        plotter = pv.Plotter(off_screen=True, window_size=(400, 400))
+        draw_scene(plotter, image, SceneSettings(fields.entry("shore_hardness"), mode="volume", planes=planes,
+                                                 axes=False))
+        plotter.view_isometric()
+        shots.append(plotter.screenshot(return_img=True).astype(int)[:, :340])  # colour bar left out
+        plotter.close()
+    whole, cut = shots
+    assert near_viridis(cut, 0.85, 1.0) > 300  # the hard core on the cut, not hidden by the volume above it
+    assert near_viridis(whole, 0.85, 1.0) < near_viridis(cut, 0.85, 1.0) / 10
