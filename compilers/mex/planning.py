@@ -47,7 +47,7 @@ class MexOptions:
     line_width: float | None = _opt(None, "line width (mm; the profile's when unset)", "--line-width")
     perimeters: int = _opt(2, "perimeters per layer", "--perimeters")
     infill: str = _opt("rectilinear", "infill pattern: rectilinear or gyroid", "--infill")
-    infill_density: float = _opt(20.0, "sparse infill density (%) where the design has no infill_density",
+    infill_density: float = _opt(20.0, "sparse infill density (percent) where the design has no infill_density",
                                  "--infill-density")
     top_layers: int = _opt(4, "solid layers under a top surface", "--top-layers")
     bottom_layers: int = _opt(3, "solid layers over a bottom surface", "--bottom-layers")
@@ -55,7 +55,7 @@ class MexOptions:
     skirt_distance: float = _opt(3.0, "skirt distance from the body (mm)", "--skirt-distance")
     brim_lines: int = _opt(0, "brim lines on the first layer", "--brim")
     seam: str = _opt("aligned", "seam placement: aligned (rear) or nearest", "--seam")
-    position: tuple[float, float] | None = _opt(None, "bed x,y (mm) of the footprint centre", "--position")
+    position: str | tuple[float, float] | None = _opt(None, "bed x,y (mm) of the footprint centre", "--position")
     pitch_fraction: float = _opt(1.0, "layer grid pitch as a fraction of the line width", "--pitch-fraction")
     tolerance: float = _opt(0.02, "contour simplification tolerance (mm)", "--tolerance")
     state_step: float = _opt(0.5, "attribute sampling step along paths (mm)", "--state-step")
@@ -168,7 +168,7 @@ def _check_options(options: MexOptions) -> None:
 def _placement(design, profile: MexProfile, options: MexOptions, lo, hi, margin: float):
     """The shift from design to bed coordinates; raises when the footprint (with skirt) leaves the bed."""
     bed = np.asarray(profile.bed_mm, float)
-    centre = np.asarray(options.position if options.position is not None else bed[:2] / 2, float)
+    centre = _position(options.position, bed)
     shift = centre - (lo[:2] + hi[:2]) / 2
     low, high = lo[:2] + shift - margin, hi[:2] + shift + margin
     over = {f"-{a}": -low[i] for i, a in enumerate("xy") if low[i] < -1e-6}
@@ -181,6 +181,20 @@ def _placement(design, profile: MexProfile, options: MexOptions, lo, hi, margin:
                         f"{bed.round(1).tolist()} mm: over {sides}", root_node(design).label(),
                         "move it with --position x,y, scale it down, or drop the skirt (--skirt 0)")
     return (float(shift[0]), float(shift[1]), float(-lo[2]))
+
+
+def _position(position, bed: np.ndarray) -> np.ndarray:
+    """The footprint centre on the bed (mm): ``(x, y)``, ``"x,y"`` or the bed centre when None."""
+    if position is None:
+        return bed[:2] / 2
+    try:
+        values = np.asarray([float(v) for v in position.split(",")] if isinstance(position, str) else position, float)
+    except (TypeError, ValueError):
+        values = np.zeros(0)
+    if values.shape != (2,) or not np.all(np.isfinite(values)):
+        raise PlanError(f"position must be two numbers x,y (mm on the bed), got {position!r}", "--position",
+                        "e.g. --position 110,110")
+    return values
 
 
 def _fields(design, profile: MexProfile, options: MexOptions) -> tuple[ProcessFields, tuple[str, ...]]:
