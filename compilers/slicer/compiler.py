@@ -191,7 +191,8 @@ class SlicerRun:
         overrides = extruder_overrides(volume, plan.setting, list(plan.filaments) if filaments else None)
         return Project(plan.options.name, plan.setting, volume.regions, meshes,
                        placement_for(meshes, plan.profile.bed_centre()), overrides,
-                       virtual_extruders=plan.setting == "temperature")
+                       virtual_extruders=plan.setting == "temperature",
+                       wait_temperature=plan.options.wait_temperature)
 
     def _members(self, project: Project, data: dict):
         stored = {key: value for key, value in data.items() if key != "timings"}  # same design, same bytes

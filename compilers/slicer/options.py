@@ -38,6 +38,8 @@ class SlicerOptions:
         dither: Colour mode halftoning: stochastic, error-diffusion or blue-noise.
         seed: Seed of the stochastic halftoning.
         name: Object name shown in the slicer.
+        wait_temperature: Temperature regions: each tool change waits for the next region's nozzle
+            temperature (``M109 R``) instead of setting it and printing on (``M104``).
     """
 
     regions: int = dataclasses.field(default=4, metadata={"help": "number of regions (bins of the field)",
@@ -59,3 +61,5 @@ class SlicerOptions:
     dither: str = "error-diffusion"
     seed: int = 0
     name: str = "wfab part"
+    wait_temperature: bool = dataclasses.field(default=False, metadata={
+        "help": "tool changes wait for each region's temperature (M109 R)", "flag": "--wait-temperature"})

@@ -135,5 +135,5 @@ def project_settings(project: Project) -> str:
         settings.update(single_extruder_multi_material="1", manual_filament_change="1", enable_prime_tower="0",
                         change_filament_gcode=toolchange_flow_gcode(
                             project.flow_percent(), "next_extruder",
-                            "nozzle_temperature[next_extruder]").replace("\\n", "\n"))
+                            "nozzle_temperature[next_extruder]", project.wait_temperature).replace("\\n", "\n"))
     return json.dumps(settings, indent=4) + "\n"

@@ -33,6 +33,7 @@ class Project:
         placement: Translation (mm) that puts the object on the bed (centred, resting on z = 0).
         extruders: Per-extruder overrides (generic key -> one value per extruder); empty for one extruder.
         virtual_extruders: The extruders share one nozzle (temperature mode).
+        wait_temperature: Tool changes wait for the next region's temperature (``M109 R``).
     """
 
     name: str
@@ -42,6 +43,7 @@ class Project:
     placement: tuple[float, float, float]
     extruders: dict[str, list[str]] = field(default_factory=dict)
     virtual_extruders: bool = False
+    wait_temperature: bool = False
 
     @property
     def extruder_count(self) -> int:
@@ -87,17 +89,24 @@ def extruder_overrides(volume: RegionVolume, setting: str, filaments: list[str] 
     return {}
 
 
-def toolchange_flow_gcode(flow_percent: list[int], next_extruder: str, temperature: str | None = None) -> str:
-    """Tool-change G-code for virtual extruders: a comment, ``M104`` (optional) and ``M221`` per extruder.
+def toolchange_flow_gcode(flow_percent: list[int], next_extruder: str, temperature: str, wait: bool = False,
+                          set_temperature: bool = True) -> str:
+    """Tool-change G-code for virtual extruders: a comment, ``M104`` / ``M109 R`` and ``M221`` per extruder.
 
     Args:
         flow_percent: ``M221`` percentage of each virtual extruder.
         next_extruder: The slicer's placeholder for the next extruder's index (``next_extruder``).
-        temperature: A placeholder expression for the next extruder's temperature, or None when the slicer
-            sets it itself.
+        temperature: A placeholder expression for the next extruder's temperature.
+        wait: Wait until the nozzle reaches it (``M109 R``, heating or cooling) before printing the region, so
+            the nozzle's lag does not carry one region's temperature into the next.
+        set_temperature: Without ``wait``, set the target with ``M104`` and print on (off where the slicer
+            emits that ``M104`` itself after the tool change, as PrusaSlicer does for single-extruder
+            multi-material).
     """
     lines = [f"; wfab region change: virtual extruder [{next_extruder}]"]
-    if temperature:
+    if wait:
+        lines.append(f"M109 R{{{temperature}}} ; wait for the region's temperature")
+    elif set_temperature:
         lines.append(f"M104 S{{{temperature}}}")
     branches = "".join(f"{{{'if' if i == 0 else 'elsif'} {next_extruder}=={i}}}M221 S{pct}"
                        for i, pct in enumerate(flow_percent))

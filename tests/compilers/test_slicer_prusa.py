@@ -123,6 +123,24 @@ def test_prusaslicer_prints_each_region_with_its_temperature_and_flow(tpu_bar, t
         assert np.mean((xs > lo - 1.0) & (xs < hi + 1.0)) > 0.97, (number, lo, hi, xs.min(), xs.max())
 
 
+@needs_prusa
+def test_waiting_tool_changes_reach_each_region_temperature_first(tmp_path):
+    out = tmp_path / "wait.3mf"
+    manifest = wf.compile(BAR, "prusaslicer", out, workflow="foaming-tpu", regions=3, coarse=True, device="cpu",
+                          wait_temperature=True)
+    lines, _, _ = slice_project(out, tmp_path)
+    waits, current = {}, None
+    for line in lines:
+        if line.command == (";", None) and line.comment.startswith("wfab region change: virtual extruder"):
+            current = int(line.comment.rsplit(" ", 1)[1])
+        elif current is not None and line.command == ("M", 109):
+            waits.setdefault(current, set()).add(line.params["R"])
+        elif current is not None and line.command == ("G", 1) and line.params.get("E", 0) > 0:
+            assert current in waits, "a region printed before its temperature was reached"
+            current = None
+    assert waits == {n: {round(r["value"])} for n, r in enumerate(manifest.data["regions"])}
+
+
 def _x_of(temperature):
     """Where on the bar the nozzle temperature (°C) is reached (temperature falls as x grows)."""
     shore = np.interp(-temperature, -np.array(SHORE_T[1], float), SHORE_T[0])
