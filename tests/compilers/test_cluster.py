@@ -180,7 +180,7 @@ def test_sampled_data_reaches_each_worker_once(client, tmp_path, tmp_path_factor
 
     keys = sampled_keys(design)
     assert len(keys) == 3  # the NanoVDB grid, its level set densified by threshold, the mesh
-    grown = {address: {key: count - before[address].get(key, 0) for key, count in counts.items()}
+    grown = {address: {key: count - before.get(address, {}).get(key, 0) for key, count in counts.items()}
              for address, counts in client.run(_unpacked).items()}
     assert all(grown[address].get(key, 0) <= 1 for address in grown for key in keys), grown
     assert all(sum(grown[address].get(key, 0) for address in grown) >= 1 for key in keys), grown
