@@ -212,8 +212,12 @@ def test_colour_regions_print_with_one_filament_each(tmp_path):
     assert tools == {u - 1 for u in used}
 
 
-def test_the_same_design_compiles_to_inkjet_and_prusaslicer(tmp_path):
+def test_the_same_design_compiles_to_inkjet_mex_and_prusaslicer(tmp_path):
     inkjet = wf.compile(BAR, "inkjet", tmp_path / "ink", coarse=True, device="cpu", gcvf=False)
+    mex = wf.compile(BAR, "mex", tmp_path / "mex", workflow="foaming-tpu", coarse=True, device="cpu")
+    temperatures = {line.params["S"] for line in parse_gcode_lines((tmp_path / "mex" / "print.gcode").read_text())
+                    if line.command == ("M", 104) and line.params.get("S", 0) > 0}
+    assert mex.data["summary"] and min(temperatures) >= 205 and max(temperatures) <= 232
     project = wf.compile(BAR, "prusaslicer", tmp_path / "bar.3mf", workflow="foaming-tpu", coarse=True, device="cpu")
     assert inkjet.data["voxels"]["inside"] > 0 and [m["name"] for m in inkjet.data["materials"]] == [
         "Agilus30Clear", "VeroPureWhite"]
