@@ -49,9 +49,9 @@ def compile_design(design, target: str, out, progress: Progress | None = None, w
     if resume and client is None and cluster is None:
         raise PlanError("resume applies to cluster compiles", "--resume", "add --cluster (or client=)")
     from wfab.compilers.staging import check_output_target, replacing_allowed
-    from wfab.design_io import check_depth
+    from wfab.design_io import check_graph
 
-    check_depth(design)
+    check_graph(design)
     compiler = get_compiler(target)
     opts = compiler.make_options(**options)
     out = check_output_target(out, force)

@@ -24,6 +24,7 @@ from .ir import Node, is_op
 
 FORMAT_VERSION = 1
 MAX_DEPTH = 250  # levels of nesting the recursive passes (bounds, lowering, keys) handle within Python's stack
+MAX_NODES = 5000  # a 4000-node union already takes minutes and over a GB to compile on two cores
 LOAD_TIMEOUT_ENV = "WFAB_LOAD_TIMEOUT_S"
 DEFAULT_LOAD_TIMEOUT_S = 300.0
 
@@ -47,25 +48,29 @@ def to_json(design: Shape) -> dict:
     return {"wfab_design": FORMAT_VERSION, "key": design.key, "root": ids[design.node.key], "nodes": nodes}
 
 
-def graph_depth(design) -> int:
-    """Levels of nesting of a design graph (a lone primitive is 1), computed without recursion."""
+def graph_size(design) -> tuple[int, int]:
+    """``(levels of nesting, distinct nodes)`` of a design graph (a lone primitive is ``(1, 1)``), without recursion."""
     depth: dict[int, int] = {}
     for node in root_node(design).walk():
         depth[id(node)] = 1 + max((depth[id(child)] for child in node.children), default=0)
-    return depth[id(root_node(design))]
+    return depth[id(root_node(design))], len(depth)
 
 
-def check_depth(design, where: str = "", limit: int = MAX_DEPTH):
-    """Return ``design`` if its graph nests at most ``limit`` levels.
+def check_graph(design, where: str = ""):
+    """Return ``design`` if its graph nests at most :data:`MAX_DEPTH` levels and has at most :data:`MAX_NODES`
+    nodes (one generated kernel holds the whole graph: compile time and memory grow with it).
 
     Raises:
-        DesignError: The graph is deeper (the message gives both numbers).
+        DesignError: The graph is deeper or larger (the message gives both numbers).
     """
-    depth = graph_depth(design)
-    if depth > limit:
-        raise DesignError(f"the design graph is {depth} levels deep; wfab handles at most {limit}",
-                          where or root_node(design).label(),
+    depth, nodes = graph_size(design)
+    where = where or root_node(design).label()
+    if depth > MAX_DEPTH:
+        raise DesignError(f"the design graph is {depth} levels deep; wfab handles at most {MAX_DEPTH}", where,
                           "combine many parts flat (wf.union(*parts)) instead of nesting one operation per part")
+    if nodes > MAX_NODES:
+        raise DesignError(f"the design graph has {nodes} nodes; one kernel holds at most {MAX_NODES}", where,
+                          "turn repeated parts into a mesh (wf.mesh) or a sampled volume (wf.volume), or a lattice")
     return design
 
 
@@ -104,11 +109,32 @@ def from_json(document: dict, source: str = "<json>") -> Shape:
                                   hint="the file is truncated or was edited by hand") from exc
         raise DesignFileError(f"malformed design document ({type(exc).__name__}: {str(exc)[:200]})", where=source,
                               hint="the file is truncated or was edited by hand") from exc
-    check_depth(root, source)
+    check_graph(root, source)
     if "key" in document and document["key"] != root.key:
         raise DesignFileError("design content key does not match its nodes", where=source,
                               hint="the file was edited or corrupted; re-export it from the source design")
-    return Shape(root)
+    return _check_evaluates(Shape(root), source)
+
+
+def _check_evaluates(design: Shape, source: str) -> Shape:
+    """Dry-run the bounds and the numpy reference at one point: nodes whose arguments do not fit their op
+    (a hand-edited file without its content key) fail here, named, instead of deep inside a compile.
+    Typed errors (an unbounded body, undefined attributes) are left to the consumer."""
+    from .reference import evaluate
+
+    for check in (design.bounds, lambda: evaluate(design, [[0.0, 0.0, 0.0]])):
+        try:
+            check()
+        except WfabError:
+            pass
+        except Exception as exc:
+            raise _malformed(exc, source) from exc
+    return design
+
+
+def _malformed(exc: Exception, source: str) -> DesignFileError:
+    return DesignFileError(f"the design's nodes do not fit their ops ({type(exc).__name__}: {str(exc)[:160]})",
+                           where=source, hint="the file was edited by hand; re-export it from the source design")
 
 
 def save_design(design: Shape, path: str | Path) -> Path:
@@ -158,7 +184,7 @@ def load_design(path: str | Path) -> Shape:
     if not isinstance(design, Shape):
         raise DesignFileError("the design file does not define `design` as a wfab shape", where=str(path),
                               hint="end the file with `design = <your shape>`")
-    return check_depth(design, str(path))
+    return check_graph(design, str(path))
 
 
 def _read_json(path: Path):

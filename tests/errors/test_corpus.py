@@ -60,7 +60,7 @@ DESIGN_CASES = [
     info("loops_forever", "DesignFileError", "did not finish loading within 1 s", WFAB_LOAD_TIMEOUT_S="1"),
     compile_case("nan_field", DESIGNS / "nan_field.py", "DesignError", "is not finite"),
     compile_case("unbounded", DESIGNS / "unbounded.py", "UnboundedGeometryError", "the design is unbounded"),
-    compile_case("wide_union", DESIGNS / "wide_union.py", "ResolutionError", "no translation chain"),
+    info("wide_union", "DesignError", "the design graph has 200001 nodes; one kernel holds at most 5000"),
     compile_case("voxel_tiny", DESIGNS / "good_bar.py", "PlanError", "does not fit the J750 grid",
                  "--voxel", "1e-9,1e-9,1e-9"),
     compile_case("voxel_huge", DESIGNS / "good_bar.py", "PlanError", "does not fit the J750 build volume",
@@ -84,6 +84,7 @@ JSON_CASES = [
     ("truncated", "DesignFileError", "invalid JSON"),
     ("array_document", "DesignFileError", "a JSON list, not an object"),
     ("not_utf8", "DesignFileError", "not UTF-8 text"),
+    ("wrong_arity", "DesignFileError", "the design's nodes do not fit their ops"),
 ]
 
 FILE_CASES = {  # corpus file -> (design helper reading $WFAB_CORPUS_FILE, error, fragment)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wfab.errors import MissingDependencyError, VolumeReadError
+from wfab.errors import MissingDependencyError, VolumeReadError, WfabError
 from wfab.volumes.volume_data import VolumeData
 
 _NAMES = {"CT": ("radiodensity", "HU"), "RTDOSE": ("dose", "Gy"), "MR": ("mr_signal", ""),
@@ -277,9 +277,15 @@ def read_dicom(source: str | Path | Iterable[str | Path], *, series_uid: str | N
     if not datasets:
         raise VolumeReadError("no DICOM images found", where, "point at a folder of .dcm slices")
     paths = {id(ds): path for path, ds in datasets}
-    chosen = _group_by_series([ds for _, ds in datasets], series_uid, where)
-    frames = [frame for ds in chosen for frame in _frames_of(ds, paths[id(ds)])]
-    data, affine = _assemble(frames, where)
+    try:  # pydicom parses values lazily: a corrupt header fails here, on first access
+        chosen = _group_by_series([ds for _, ds in datasets], series_uid, where)
+        frames = [frame for ds in chosen for frame in _frames_of(ds, paths[id(ds)])]
+        data, affine = _assemble(frames, where)
+    except (ValueError, TypeError, AttributeError, IndexError, KeyError, OverflowError) as error:
+        if isinstance(error, WfabError):
+            raise
+        raise VolumeReadError(f"corrupt DICOM header ({type(error).__name__}: {error})", where,
+                              "re-export or re-copy the files") from error
     modality = str(chosen[0].get("Modality", ""))
     default_name, units = _NAMES.get(modality, ("value", ""))
     if modality == "RTDOSE" and str(chosen[0].get("DoseUnits", "GY")).upper() != "GY":

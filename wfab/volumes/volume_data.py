@@ -160,7 +160,7 @@ def read_npy(path, spacing_xyz=1.0, origin_xyz=(0.0, 0.0, 0.0), **kwargs) -> Vol
         array = np.load(path, allow_pickle=False, mmap_mode="r")
     except FileNotFoundError as error:
         raise VolumeReadError("file not found", str(path), "check the path") from error
-    except (ValueError, OSError, EOFError) as error:
-        raise VolumeReadError(f"not a readable .npy array ({error})", str(path),
+    except Exception as error:  # numpy's header parser raises ValueError, SyntaxError, TokenError, ...
+        raise VolumeReadError(f"not a readable .npy array ({type(error).__name__}: {error})", str(path),
                               "save it with numpy.save(path, array)") from error
     return volume_from_array(np.asarray(array), spacing_xyz, origin_xyz, source=str(path), **kwargs)
