@@ -62,8 +62,8 @@ class MexCompiler(Compiler):
         with staged_output(out) as folder:
             report = MexRun(plan, progress).write(folder / "print.gcode")
             (folder / "report.json").write_text(json.dumps(report, indent=2))
-            manifest = _manifest(plan, out, [out / n for n in ("print.gcode", "report.json", "manifest.json")],
-                                 report)
+            manifest = _manifest(plan, out, [Path(n) for n in ("print.gcode", "report.json", "manifest.json")],
+                                 report)  # a folder's manifest names its files relative to it
             manifest.write(folder / "manifest.json")
         return manifest
 

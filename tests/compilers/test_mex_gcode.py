@@ -212,3 +212,19 @@ def test_the_same_design_compiles_for_inkjet_and_mex(tmp_path):
     requested = mex.data["report"]["temperature_requested_c"]
     assert requested[0] == pytest.approx(211.0, abs=0.05) and requested[1] == pytest.approx(228.5, abs=0.05)
     assert (tmp_path / "part.gcode").stat().st_size > 0
+
+
+def test_folder_output_and_cancel_leave_nothing_partial(tmp_path):
+    design = wf.box((20, 8, 2))
+    manifest = wf.compile(design, "mex", tmp_path / "job", coarse=True, device="cpu")
+    assert sorted(p.name for p in (tmp_path / "job").iterdir()) == ["manifest.json", "print.gcode", "report.json"]
+    report = json.loads((tmp_path / "job" / "report.json").read_text())
+    assert report["layers"] == manifest.data["report"]["layers"] == 1 + round((2 - 0.25) / 0.2)
+
+    def interrupt(stage, fraction):
+        if stage == "layers" and fraction > 0.3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        wf.compile(design, "mex", tmp_path / "cut.gcode", coarse=True, device="cpu", progress=interrupt)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["job"]
