@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import os
 import struct
+import threading
 import time
 import zlib
 from collections import deque
@@ -164,6 +165,28 @@ def _write_file(path: Path, data: bytes) -> None:
                           "check the folder exists, is writable and the disk has space") from error
 
 
+class _Readers:
+    """Calls ``release`` once every job reading a slab's rows has finished and no more will be submitted."""
+
+    def __init__(self, release: Callable[[], None] | None):
+        self._release, self._open, self._lock = release, 1, threading.Lock()
+
+    def watch(self, job: Future) -> None:
+        with self._lock:
+            self._open += 1
+        job.add_done_callback(lambda _job: self._close())
+
+    def done_submitting(self) -> None:
+        self._close()
+
+    def _close(self) -> None:
+        with self._lock:
+            self._open -= 1
+            finished = self._open == 0
+        if finished and self._release is not None:
+            self._release()
+
+
 class SliceStackWriter:
     """Encode layers to numbered RGBA PNGs in parallel threads while the caller computes.
 
@@ -227,22 +250,28 @@ class SliceStackWriter:
         Args:
             labels_slab: The labels (kept by the writer; the caller may reuse its own copy).
             rows_slab: Optional ``(nz, ny, 1 + 4 nx) uint8`` PNG scanlines of the same layers, prepared
-                elsewhere (e.g. on the GPU), so the workers only deflate. The writer keeps references.
+                elsewhere (e.g. on the GPU), so the workers only deflate. The writer keeps references; when
+                the rows have a ``release()`` method (a staging slot), it is called once no worker reads them
+                any more (also when the writer is cancelled).
         """
         slab = self._checked_slab(labels_slab)
         if rows_slab is not None and rows_slab.shape != (slab.shape[0], slab.shape[1], 4 * slab.shape[2] + 1):
             raise PlanError(f"scanlines {rows_slab.shape} do not match labels {slab.shape}", "write_slab",
                             "rows are (nz, ny, 1 + 4 nx) uint8")
-        for index, layer in enumerate(slab):
-            self._layers_seen += 1
-            if self.keep_empty or layer.any():
-                self._flush_deferred_empty()
-                rows = None if rows_slab is None else rows_slab[index]
-                self._submit_layer(np.array(layer, copy=True), self._layers_seen - 1, rows)
-            elif self._paths:
-                self._deferred_empty += 1
-            else:
-                self.first_layer = self._layers_seen
+        readers = _Readers(getattr(rows_slab, "release", None))
+        try:
+            for index, layer in enumerate(slab):
+                self._layers_seen += 1
+                if self.keep_empty or layer.any():
+                    self._flush_deferred_empty()
+                    rows = None if rows_slab is None else rows_slab[index]
+                    self._submit_layer(np.array(layer, copy=True), self._layers_seen - 1, rows, readers)
+                elif self._paths:
+                    self._deferred_empty += 1
+                else:
+                    self.first_layer = self._layers_seen
+        finally:
+            readers.done_submitting()
 
     def _checked_slab(self, labels_slab: np.ndarray) -> np.ndarray:
         if self._closed:
@@ -268,10 +297,13 @@ class SliceStackWriter:
         self._paths.append(path)
         return path
 
-    def _submit_layer(self, layer: np.ndarray, layer_index: int, rows: np.ndarray | None = None) -> None:
+    def _submit_layer(self, layer: np.ndarray, layer_index: int, rows: np.ndarray | None = None,
+                      readers: _Readers | None = None) -> None:
         self._wait_for_room()
         job = self._pool.submit(_encode_and_write, layer, self._lut, self._n_labels, self._compressor,
                                 self._next_path(), layer_index, rows)
+        if readers is not None and rows is not None:
+            readers.watch(job)
         self._pending.append(job)
 
     def _submit_empty(self) -> None:
