@@ -7,9 +7,11 @@ compile cleanly (no output left looking complete) and exits 130.
 from __future__ import annotations
 
 import argparse
+import logging
 import re
 import sys
 import time
+import warnings
 from contextlib import contextmanager
 
 import numpy as np
@@ -240,9 +242,19 @@ COMMANDS = {"info": _cmd_info, "sample": _cmd_sample, "explain": _cmd_explain, "
             "view": _cmd_view}
 
 
+def _quiet_third_party() -> None:
+    """Readers' warnings (pydicom, nibabel, trimesh, numpy) are not the user's to act on: wfab's own checks
+    name what is wrong. ``--debug`` shows them."""
+    warnings.simplefilter("ignore")
+    for name in ("pydicom", "nibabel", "trimesh"):
+        logging.getLogger(name).setLevel(logging.ERROR)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = _join_negative_vectors(sys.argv[1:] if argv is None else list(argv))
     args = build_parser(target_in(argv) if "compile" in argv else None).parse_args(argv)
+    if not args.debug:
+        _quiet_third_party()
     try:
         return COMMANDS[args.command](args)
     except BrokenPipeError:

@@ -128,6 +128,8 @@ MAKERS: dict[str, Callable[[Path], Path]] = {
     "dicom_truncated": lambda root: _write(root, "truncated.dcm", _truncate(_dicom_bytes())),
     "dicom_garbage": lambda root: _write(root, "garbage.dcm", GARBAGE),
     "dicom_is_png": lambda root: _write(root, "image.dcm", _png_bytes()),
+    "dicom_bad_number": lambda root: _write(root, "bad_spacing.dcm",
+                                            _dicom_bytes().replace(b"0.3125\\0.3125", b"0.31x5\\0.3125")),
     "nifti_truncated": lambda root: _write(root, "truncated.nii", _truncate(_nifti_bytes())),
     "nifti_scrambled": lambda root: _write(root, "scrambled.nii", _scramble(_nifti_bytes(), 0)),
     "nifti_gz_garbage": lambda root: _write(root, "garbage.nii.gz", GARBAGE),

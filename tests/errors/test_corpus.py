@@ -91,6 +91,7 @@ FILE_CASES = {  # corpus file -> (design helper reading $WFAB_CORPUS_FILE, error
     "dicom_truncated": ("volume_from_env", "VolumeReadError", "DICOM pixel data is truncated or corrupt"),
     "dicom_garbage": ("volume_from_env", "VolumeReadError", "not a readable DICOM file"),
     "dicom_is_png": ("volume_from_env", "VolumeReadError", "not a readable DICOM file"),
+    "dicom_bad_number": ("volume_from_env", "VolumeReadError", "corrupt DICOM header (ValueError"),
     "nifti_truncated": ("volume_from_env", "VolumeReadError", "not a readable NIfTI image"),
     "nifti_scrambled": ("volume_from_env", "VolumeReadError", "not a readable NIfTI image"),
     "nifti_gz_garbage": ("volume_from_env", "VolumeReadError", "not a readable NIfTI image"),
