@@ -1,7 +1,8 @@
 """Allocation quality and speed: stochastic vs error diffusion vs blue noise on a gradient bar.
 
-Prints, per method, the mean absolute error of realised vs requested rigid fraction in 8x8x8 and
-8x8x1 windows, throughput (voxels/s, compile and tile generation excluded), wall time and peak RSS.
+Prints, per method, the overall realised minus requested fraction, the mean absolute error of realised vs
+requested rigid fraction in 8x8x8 and 8x8x1 windows, throughput (voxels/s, compile and tile generation
+excluded), wall and process CPU seconds (with the load average) and peak RSS.
 Usage: ``python bench/bench_allocate.py [--device cpu|cuda:0] [--shape NZ NY NX] [--slab 16]``
 """
 
@@ -13,6 +14,7 @@ import time
 
 import numpy as np
 import warp as wp
+from budget import cpu_seconds, load_average
 
 from wfab.kernels.allocate import make_allocator
 
@@ -47,12 +49,12 @@ def run(
     warm.allocate(np.full((2, 8, 8, 2), 0.5, np.float32), np.ones((2, 8, 8), np.uint8), 0)
     outs = [wp.empty(f.shape[:3], dtype=wp.uint8, device=device) for f in fractions_d]
     wp.synchronize_device(device)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), cpu_seconds()
     for i, (f, m, out) in enumerate(zip(fractions_d, inside_d, outs, strict=True)):
         alloc.allocate(f, m, i * slab, out=out)
     wp.synchronize_device(device)
     seconds = time.perf_counter() - start
-    return np.concatenate([o.numpy() for o in outs]), seconds
+    return np.concatenate([o.numpy() for o in outs]), seconds, cpu_seconds() - cpu
 
 
 def main() -> None:
@@ -71,13 +73,16 @@ def main() -> None:
         wp.array(inside[z : z + args.slab], device=args.device) for z in range(0, shape[0], args.slab)
     ]
     print(f"gradient bar {shape} (z, y, x), {np.prod(shape) / 1e6:.2f} Mvoxels, device {args.device}")
-    print(f"{'method':16s} {'MAE 8x8x8':>10s} {'MAE 8x8x1':>10s} {'Mvox/s':>9s} {'wall s':>8s}")
+    print(f"{'method':16s} {'MAE 8x8x8':>10s} {'MAE 8x8x1':>10s} {'fraction':>9s} {'Mvox/s':>9s} {'wall s':>8s} "
+          f"{'cpu s':>8s} {'ns/vox cpu':>10s}  load")
     for method in METHODS:
-        labels, seconds = run(method, fractions_d, inside_d, shape, args.slab, args.device)
+        labels, seconds, cpu = run(method, fractions_d, inside_d, shape, args.slab, args.device)
         print(
             f"{method:16s} {window_error(labels, fractions[..., 0], (8, 8, 8)):10.4f} "
             f"{window_error(labels, fractions[..., 0], (1, 8, 8)):10.4f} "
-            f"{np.prod(shape) / seconds / 1e6:9.2f} {seconds:8.3f}"
+            f"{(labels == 1).mean() - fractions[..., 0].mean():+9.5f} "
+            f"{np.prod(shape) / seconds / 1e6:9.2f} {seconds:8.3f} {cpu:8.3f} {1e9 * cpu / np.prod(shape):10.1f}  "
+            f"{load_average()}"
         )
     print(f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
 
