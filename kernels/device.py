@@ -2,16 +2,12 @@
 
 from __future__ import annotations
 
-import os
-import sys
-import tempfile
 import threading
-from collections.abc import Iterator
-from contextlib import contextmanager
 
 import warp as wp
 
 from wfab.errors import PlanError
+from wfab.native_output import native_stderr_without
 
 wp.config.quiet = True
 _INIT_LOCK = threading.Lock()
@@ -24,33 +20,9 @@ def init_warp() -> None:
     global _INITIALISED
     with _INIT_LOCK:
         if not _INITIALISED:
-            with _without_driver_warning():
+            with native_stderr_without(_DRIVER_MISSING):
                 wp.init()
             _INITIALISED = True
-
-
-@contextmanager
-def _without_driver_warning() -> Iterator[None]:
-    """Drop the native "Could not find or load the NVIDIA CUDA driver" line Warp prints on every CPU-only
-    machine (fd 2 is captured for the duration); any other output is passed on. ``WFAB_WARP_VERBOSE=1`` keeps all."""
-    if os.environ.get("WFAB_WARP_VERBOSE"):
-        yield
-        return
-    sys.stderr.flush()
-    saved = os.dup(2)
-    with tempfile.TemporaryFile() as capture:
-        os.dup2(capture.fileno(), 2)
-        try:
-            yield
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            capture.seek(0)
-            lines = capture.read().decode(errors="replace").splitlines(keepends=True)
-            kept = "".join(line for line in lines if _DRIVER_MISSING not in line)
-            if kept:
-                sys.stderr.write(kept)
-                sys.stderr.flush()
 
 
 def default_device() -> str:

@@ -272,3 +272,11 @@ def test_no_stderr_noise_and_cuda_without_gpu():
     assert cuda.returncode == 1 and len(cuda.stderr.strip().splitlines()) == 1
     assert "PlanError: device 'cuda' was asked for but no CUDA device is available" in cuda.stderr
     assert "Hint: use --device cpu" in cuda.stderr
+
+
+def test_native_library_messages_do_not_add_lines(tmp_path):
+    """libpng prints its own error to fd 2 before OpenImageIO reports it; the user sees one line."""
+    png = MAKERS["png_truncated"](tmp_path)
+    result = wfab_process("info", str(DESIGNS / "image_from_env.py"), env={"WFAB_CORPUS_FILE": str(png)})
+    assert result.returncode == 1
+    assert result.stderr.count("\n") == 1 and "VolumeReadError: image is truncated or corrupt" in result.stderr

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from wfab.errors import MissingDependencyError, VolumeReadError
+from wfab.native_output import native_stderr_without
 from wfab.volumes.volume_data import VolumeData, affine_from_spacing
 
 IMAGE_SUFFIXES = (".tif", ".tiff", ".png", ".jpg", ".jpeg", ".exr", ".bmp", ".pgm", ".ppm")
@@ -37,17 +38,18 @@ def _oiio():
 def read_slice_image(path: Path) -> np.ndarray:
     """One image as ``(rows, cols, channels)`` in its native number type."""
     oiio = _oiio()
-    image = oiio.ImageInput.open(str(path))
-    if image is None:
-        raise VolumeReadError(f"cannot open image ({oiio.geterror().strip()})", str(path),
-                              "check the file is a complete TIFF/PNG/JPEG")
-    try:
-        pixels = image.read_image(oiio.UNKNOWN)
-        if pixels is None:
-            raise VolumeReadError(f"image is truncated or corrupt ({image.geterror().strip()})", str(path),
-                                  "re-export the slice")
-    finally:
-        image.close()
+    with native_stderr_without("libpng error:"):  # OpenImageIO's own error below says the same
+        image = oiio.ImageInput.open(str(path))
+        if image is None:
+            raise VolumeReadError(f"cannot open image ({oiio.geterror().strip()})", str(path),
+                                  "check the file is a complete TIFF/PNG/JPEG")
+        try:
+            pixels = image.read_image(oiio.UNKNOWN)
+            if pixels is None:
+                raise VolumeReadError(f"image is truncated or corrupt ({image.geterror().strip()})", str(path),
+                                      "re-export the slice")
+        finally:
+            image.close()
     pixels = np.asarray(pixels)
     return pixels[:, :, None] if pixels.ndim == 2 else pixels
 
