@@ -77,6 +77,15 @@ def _manifest(plan: MexPlan, out: Path, files: list[Path], report: dict) -> Mani
     return Manifest("mex", str(out), [str(f) for f in files], data)
 
 
+def _travel_lengths(moves: list[PathMoves], here: np.ndarray) -> np.ndarray:
+    """Travel (mm) before each path, starting from ``here``."""
+    out = []
+    for m in moves:
+        out.append(float(np.linalg.norm(m.points[0] - here)))
+        here = m.points[-1]
+    return np.array(out)
+
+
 class MexRun:
     """One execution of a mex plan."""
 
@@ -103,9 +112,15 @@ class MexRun:
         with open(path, "w", newline="\n") as stream:
             self.writer = GcodeWriter(stream, self.plan.profile, self.plan.offset)
             self._header()
+            pending = None
             for window in self._windows():
-                self._layer(window)
+                job = self._layer(window)
+                if pending is not None:
+                    self._finish(pending, job)
+                pending = job
                 self.progress("layers", (window.index + 1) / len(self.plan.stack))
+            if pending is not None:
+                self._finish(pending, None)
             self._check_printed()
             self.writer.end()
             report = self.report.to_dict(self.plan.profile.filament_area_mm2)
@@ -167,12 +182,14 @@ class MexRun:
         values = res.values["temperature"][inside]
         return float(np.round(values.mean(), 1)) if values.size else plan.profile.temperatures["nozzle"]
 
-    def _layer(self, window) -> None:
+    def _layer(self, window) -> dict:
+        """Plan one layer up to its timeline (paths, order, sampled moves); written by :meth:`_finish`."""
         plan = self.plan
         tick = time.perf_counter()
         planned = plan_layer(window, self.frame, self.settings, float(plan.stack.height[window.index]))
         self._note_layer(window, planned)
         tick = self._stage("contours and infill", tick)
+        start = self.position.copy()
         paths = self._ordered(window, planned.paths)
         tick = self._stage("ordering", tick)
         moves = layer_moves(plan.design, paths, float(window.sample.z), plan.fields, plan.options.device)
@@ -180,12 +197,25 @@ class MexRun:
             for m in moves:
                 m.temperature[:] = plan.profile.temperatures["first_layer_nozzle"]
         tick = self._stage("sampling", tick)
-        timeline = self._timeline(window.index, moves)
-        commands = self.nozzle.schedule(timeline["start"], timeline["duration"], timeline["requested"])
+        timeline = self._timeline(window.index, moves, start)
+        self._stage("process", tick)
+        return {"index": window.index, "moves": moves, "timeline": timeline}
+
+    def _finish(self, job: dict, following: dict | None) -> None:
+        """Schedule the nozzle for a planned layer, looking ahead into the next one, then write it."""
+        tick = time.perf_counter()
+        timeline, count = job["timeline"], len(job["timeline"]["start"])
+        start, duration, requested = timeline["start"], timeline["duration"], timeline["requested"]
+        if following is not None and len(following["timeline"]["start"]):
+            end = start[-1] + duration[-1] if count else 0.0
+            start = np.concatenate([start, following["timeline"]["start"] + end])
+            duration = np.concatenate([duration, following["timeline"]["duration"]])
+            requested = np.concatenate([requested, following["timeline"]["requested"]])
+        commands = {k: v for k, v in self.nozzle.schedule(start, duration, requested).items() if k < count}
         modelled = self.nozzle.simulate(timeline["start"], timeline["duration"], commands)
-        self._account(timeline, modelled, moves, commands)
+        self._account(timeline, modelled, job["moves"], commands)
         tick = self._stage("process", tick)
-        self._write_layer(window.index, moves, timeline, commands)
+        self._write_layer(job["index"], job["moves"], timeline, commands)
         self._stage("writing", tick)
 
     def _stage(self, name: str, tick: float) -> float:
@@ -228,11 +258,11 @@ class MexRun:
         feed = speeds[SPEED_KEY[kind]]
         return min(feed, speeds["first_layer"]) if layer == 0 else feed
 
-    def _timeline(self, layer: int, moves: list[PathMoves]) -> dict[str, np.ndarray]:
+    def _timeline(self, layer: int, moves: list[PathMoves], here: np.ndarray) -> dict[str, np.ndarray]:
         """Per entry (a travel before each path, then its moves): duration (s), request (°C), length (mm)."""
         p = self.plan.profile
         feeds = np.array([self._feed(m.path.kind, layer) for m in moves])
-        travel = self._travel_lengths(moves)
+        travel = _travel_lengths(moves, here)
         r = p.retraction
         overhead = 2 * r.get("length_mm", 0) / r["speed_mm_s"] + 2 * r.get("z_hop_mm", 0) / p.speeds["z"]
         travel_t = travel / p.speeds["travel"] + np.where(travel > r.get("min_travel_mm", 0), overhead, 0.0)
@@ -249,13 +279,6 @@ class MexRun:
         return {"duration": duration, "start": start, "requested": np.concatenate(requested) if requested
                 else np.zeros(0), "length": np.concatenate(length) if length else np.zeros(0), "feeds": feeds,
                 "travel": travel, "slowed": np.array(factor < 1)}
-
-    def _travel_lengths(self, moves: list[PathMoves]) -> np.ndarray:
-        here, out = self.writer.xy, []
-        for m in moves:
-            out.append(float(np.linalg.norm(m.points[0] - here)))
-            here = m.points[-1]
-        return np.array(out)
 
     def _slowdown(self, extrude_s: float, travel_s: float) -> float:
         """Feed factor (<= 1) so the layer takes at least the profile's minimum layer time."""

@@ -38,7 +38,8 @@ def test_geometry_only_design_prints_at_the_profile_defaults(mixing):
     _, manifest, program = mixing
     assert manifest.data["defaults_used"]
     targets = sorted({t for t, _ in program.targets if t > 0})
-    assert targets == [210.0, 215.0]  # mixing_2in1: nozzle 210, first layer 215
+    assert targets[0] == 210.0 and targets[-1] == 215.0  # mixing_2in1: nozzle 210, first layer 215
+    assert [t for t, _ in program.targets if t > 0][-1] == 210.0
     filament_area = np.pi * 1.75 ** 2 / 4
     moves = [m for m in program.moves if m.e > 0 and m.kind in INSIDE and m.length >= 0.3]
     flow = [m.e * filament_area / (m.length * ((m.width - m.height) * m.height + np.pi * m.height ** 2 / 4))
