@@ -8,10 +8,11 @@ deleted, so nothing at ``out`` ever looks complete; a Ctrl-C is re-raised as
 Nothing the user did not ask to delete is deleted (:func:`check_output_target`, checked before any work and
 again just before the rename):
 
-- an existing file (or symbolic link) at ``out`` is an error;
+- a symbolic link at ``out`` is an error, and so is an existing file unless it is a single-file wfab output
+  (an archive carrying ``wfab_manifest.json``, e.g. a slicer project), which ``force`` replaces;
 - an existing empty folder is replaced;
-- an existing folder that is not a previous wfab output (no ``manifest.json`` of ours, or files the
-  manifest does not list) is an error;
+- an existing folder that is not a previous wfab output (no ``manifest.json`` of ours, or any file, at any
+  depth, that the manifest does not list) is an error;
 - a previous wfab output is replaced only with ``force`` (``wfab compile --force``, ``wf.compile(...,
   force=True)``); it is moved aside and deleted only once the new output is in place.
 
@@ -27,6 +28,7 @@ import os
 import secrets
 import shutil
 import tempfile
+import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
@@ -63,36 +65,58 @@ def check_output_target(out: str | Path, force: bool = False) -> Path:
             its place cannot be written (missing grandparent, read-only, not a folder).
     """
     out = Path(out).absolute()
-    if out.is_symlink() or (out.exists() and not out.is_dir()):
-        raise OutputError("the output path exists and is not a folder; wfab will not replace it", str(out),
-                          "choose another output path, or remove the file yourself")
+    if out.is_symlink():
+        raise OutputError("the output path is a symbolic link; wfab will not replace it", str(out),
+                          "choose another output path")
     if out.is_dir():
-        _check_replaceable(out, force)
+        _check_replaceable_folder(out, force)
+    elif out.exists():
+        _check_replaceable_file(out, force)
     else:
         _check_parent(out)
     return out
 
 
-def _check_replaceable(out: Path, force: bool) -> None:
+def _check_replaceable_folder(out: Path, force: bool) -> None:
     try:
-        contents = {entry.name for entry in out.iterdir()}
+        present = {p.relative_to(out).as_posix() for p in out.rglob("*") if not p.is_dir()}
     except OSError as error:
         raise OutputError(f"cannot read the existing output folder: {error.strerror or error}", str(out),
                           "choose another output folder") from error
-    if not contents:
+    if not present and not any(out.iterdir()):
         return
     listed = _manifest_files(out / MANIFEST_NAME)
     if listed is None:
         raise OutputError("the output folder exists and is not a wfab output (no manifest.json of ours); "
                           "wfab will not replace it", str(out), "choose a new or empty folder")
-    extra = sorted(contents - listed)
+    extra = sorted(present - listed)
     if extra:
         raise OutputError(f"the output folder holds files a wfab compile did not write ({', '.join(extra[:3])}); "
                           "wfab will not replace it", str(out), "move those files away or choose another folder")
+    _require_force(out, force)
+
+
+def _check_replaceable_file(out: Path, force: bool) -> None:
+    if not _is_wfab_file(out):
+        raise OutputError("the output path is an existing file that wfab did not write; wfab will not replace it",
+                          str(out), "choose another output path, or remove the file yourself")
+    _require_force(out, force)
+
+
+def _require_force(out: Path, force: bool) -> None:
     if not force:
-        raise OutputError("the output folder holds a previous wfab output; replacing it needs --force",
-                          str(out), "pass --force (wf.compile(..., force=True)) or choose another folder")
+        raise OutputError("the output path holds a previous wfab output; replacing it needs --force",
+                          str(out), "pass --force (wf.compile(..., force=True)) or choose another path")
     _probe_writable(out.parent)
+
+
+def _is_wfab_file(path: Path) -> bool:
+    """A single-file output of ours: an archive carrying a wfab manifest (e.g. a slicer project)."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return any(name.rsplit("/", 1)[-1] == f"wfab_{MANIFEST_NAME}" for name in archive.namelist())
+    except (OSError, zipfile.BadZipFile, ValueError):
+        return False
 
 
 def _manifest_files(path: Path) -> set[str] | None:
@@ -206,7 +230,14 @@ def _replace(partial: Path, out: Path, force: bool) -> None:
         raise
     finally:
         if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+            _remove(old)
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        path.unlink(missing_ok=True)
 
 
 def check_free_space(path: str | Path, needed_bytes: int) -> int:

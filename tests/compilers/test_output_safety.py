@@ -7,6 +7,7 @@ import os
 import stat
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -33,10 +34,35 @@ def tree(folder: Path) -> dict[str, bytes]:
 def test_existing_file_is_never_replaced(tmp_path):
     target = tmp_path / "notes.txt"
     target.write_text("precious")
-    with pytest.raises(OutputError, match="exists and is not a folder") as caught:
-        compile_small(target, seed=1)
+    for force in (False, True):
+        with pytest.raises(OutputError, match="an existing file that wfab did not write") as caught:
+            compile_small(target, seed=1, force=force)
     assert caught.value.where == str(target) and target.read_text() == "precious"
     assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
+
+
+def test_single_file_output_of_ours_needs_force(tmp_path):
+    project = tmp_path / "part.3mf"
+    with zipfile.ZipFile(project, "w") as archive:
+        archive.writestr("Metadata/wfab_manifest.json", "{}")
+    with pytest.raises(OutputError, match="replacing it needs --force"):
+        check_output_target(project)
+    assert check_output_target(project, force=True) == project
+    link = tmp_path / "link"
+    link.symlink_to(project)
+    with pytest.raises(OutputError, match="symbolic link"):
+        check_output_target(link, force=True)
+
+
+def test_nested_outputs_are_checked_file_by_file(tmp_path):
+    out = tmp_path / "job"
+    (out / "layers").mkdir(parents=True)
+    (out / "layers" / "a.tif").write_bytes(b"a")
+    (out / "manifest.json").write_text(json.dumps({"target": "raster", "files": ["layers/a.tif", "manifest.json"]}))
+    assert check_output_target(out, force=True) == out
+    (out / "layers" / "mine.txt").write_text("keep")
+    with pytest.raises(OutputError, match=r"did not write \(layers/mine.txt\)"):
+        check_output_target(out, force=True)
 
 
 def test_foreign_folder_is_never_replaced(tmp_path):
