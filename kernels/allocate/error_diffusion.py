@@ -97,64 +97,72 @@ def down_share(depth: int, left: int) -> int:
 
 
 @wp.func(inline=True)
-def give(incoming: wp.array3d(dtype=wp.int32), y: int, x: int, amount: vec8i, sent: vec8i, weight: int,
-         reciprocal: int, last: int, k: int) -> vec8i:
-    """Adds ``amount * weight / norm`` (``reciprocal`` = ONE / norm) to target (x, y), or what is left of
-    ``amount`` when ``last`` is 1; returns the running total sent."""
-    for m in range(k):
-        share = amount[m] - sent[m]
-        if last == 0:
-            share = int((wp.int64(amount[m]) * wp.int64(weight * reciprocal)) >> wp.int64(16))
-        wp.atomic_add(incoming, y, x, m, share)
-        sent[m] = sent[m] + share
-    return sent
-
-
-@wp.func(inline=True)
-def add_row_carry(carry: wp.array2d(dtype=wp.int32), y: int, amount: vec8i, k: int):
-    """Keeps error that has no target for the next layer's first inside voxel of row y."""
-    for m in range(k):
-        wp.atomic_add(carry, y, m, amount[m])
+def give(incoming: wp.array3d(dtype=wp.int32), y: int, x: int, m: int, amount: int, sent: int, weight: int,
+         reciprocal: int, last: int) -> int:
+    """Adds ``amount * weight / norm`` (``reciprocal`` = ONE / norm) of material m to target (x, y), or what
+    is left of ``amount`` when ``last`` is 1; returns the running total sent."""
+    share = amount - sent
+    if last == 0:
+        share = int((wp.int64(amount) * wp.int64(weight * reciprocal)) >> wp.int64(16))
+    wp.atomic_add(incoming, y, x, m, share)
+    return sent + share
 
 
 @wp.func(inline=True)
 def push_in_layer(incoming: wp.array3d(dtype=wp.int32), nx: int, ny: int, p: int, r: int, fx: int, fy: int,
-                  amount: vec8i, k: int, ahead: int, behind_below: int, below: int, ahead_below: int):
-    """Splits ``amount`` exactly over the inside Floyd–Steinberg targets of scan position (p, r) (flags of
-    the targets ahead, behind below, below and ahead below; at least one is 1)."""
+                  m: int, amount: int, ahead: int, behind_below: int, below: int, ahead_below: int):
+    """Splits material m's ``amount`` exactly over the inside Floyd–Steinberg targets of scan position (p, r)
+    (flags of the targets ahead, behind below, below and ahead below; at least one is 1)."""
     reciprocal = _ONE / (7 * ahead + 3 * behind_below + 5 * below + ahead_below)
     left = ahead + behind_below + below + ahead_below
-    sent = vec8i()
+    sent = wp.int32(0)
     if ahead == 1:
         left -= 1
-        sent = give(incoming, scan_flip(r, ny, fy), scan_flip(p + 1, nx, fx), amount, sent, 7, reciprocal,
-                    int(left == 0), k)
+        sent = give(incoming, scan_flip(r, ny, fy), scan_flip(p + 1, nx, fx), m, amount, sent, 7, reciprocal,
+                    int(left == 0))
     if behind_below == 1:
         left -= 1
-        sent = give(incoming, scan_flip(r + 1, ny, fy), scan_flip(p - 1, nx, fx), amount, sent, 3, reciprocal,
-                    int(left == 0), k)
+        sent = give(incoming, scan_flip(r + 1, ny, fy), scan_flip(p - 1, nx, fx), m, amount, sent, 3, reciprocal,
+                    int(left == 0))
     if below == 1:
         left -= 1
-        sent = give(incoming, scan_flip(r + 1, ny, fy), scan_flip(p, nx, fx), amount, sent, 5, reciprocal,
-                    int(left == 0), k)
+        sent = give(incoming, scan_flip(r + 1, ny, fy), scan_flip(p, nx, fx), m, amount, sent, 5, reciprocal,
+                    int(left == 0))
     if ahead_below == 1:
-        sent = give(incoming, scan_flip(r + 1, ny, fy), scan_flip(p + 1, nx, fx), amount, sent, 1, reciprocal,
-                    1, k)
+        sent = give(incoming, scan_flip(r + 1, ny, fy), scan_flip(p + 1, nx, fx), m, amount, sent, 1, reciprocal,
+                    1)
 
 
 @wp.func(inline=True)
-def quantise_fractions(fractions: wp.array4d(dtype=wp.float32), lz: int, y: int, x: int) -> vec8i:
-    """Fractions in Q16, adjusted on the largest component so they sum to exactly ONE."""
-    q = vec8i()
+def quantised(fractions: wp.array4d(dtype=wp.float32), lz: int, y: int, x: int, m: int) -> int:
+    """Material m's fraction in Q16, before the adjustment that makes the voxel's row sum to ONE."""
+    return wp.max(int(fractions[lz, y, x, m] * 65536.0 + 0.5), 0)
+
+
+@wp.func(inline=True)
+def quantise_adjustment(fractions: wp.array4d(dtype=wp.float32), lz: int, y: int, x: int) -> wp.vec2i:
+    """(the largest material, what it gets added) so the Q16 fractions sum to exactly ONE (0 if all are 0)."""
     total = wp.int32(0)
     largest = wp.int32(0)
+    largest_q = wp.int32(-1)
     for m in range(fractions.shape[3]):
-        q[m] = wp.max(int(fractions[lz, y, x, m] * 65536.0 + 0.5), 0)
-        total = total + q[m]
-        if q[m] > q[largest]:
+        q = quantised(fractions, lz, y, x, m)
+        total = total + q
+        if q > largest_q:
             largest = m
-    if total > 0:
-        q[largest] = q[largest] + _ONE - total
+            largest_q = q
+    if total == 0:
+        return wp.vec2i(largest, 0)
+    return wp.vec2i(largest, _ONE - total)
+
+
+@wp.func(inline=True)
+def requested_q16(fractions: wp.array4d(dtype=wp.float32), lz: int, y: int, x: int, m: int,
+                  adjustment: wp.vec2i) -> int:
+    """Material m's requested fraction in Q16 (the row sums to exactly ONE)."""
+    q = quantised(fractions, lz, y, x, m)
+    if m == adjustment[0]:
+        q = q + adjustment[1]
     return q
 
 
@@ -166,13 +174,15 @@ def decision_jitter(bits: wp.uint32, m: int, amplitude: int) -> int:
 
 
 @wp.func(inline=True)
-def choose_material(value: vec8i, requested: vec8i, k: int, bits: wp.uint32, jitter: int) -> int:
-    """Index of the requested material with the largest jittered value, -1 if none is requested."""
+def choose_material(fractions: wp.array4d(dtype=wp.float32), incoming: wp.array3d(dtype=wp.int32), lz: int,
+                    y: int, x: int, adjustment: wp.vec2i, bits: wp.uint32, jitter: int) -> int:
+    """The requested material with the largest jittered value (request + incoming error), -1 if none is."""
     best = wp.int32(-1)
     best_score = wp.int32(0)
-    for m in range(k):
-        if requested[m] > 0:
-            score = value[m] + decision_jitter(bits, m, jitter)
+    for m in range(fractions.shape[3]):
+        requested = requested_q16(fractions, lz, y, x, m, adjustment)
+        if requested > 0:
+            score = requested + incoming[y, x, m] + decision_jitter(bits, m, jitter)
             if best < 0 or score > best_score:
                 best = m
                 best_score = score
@@ -189,37 +199,33 @@ def push_down(inside: wp.array3d(dtype=wp.uint8), lz: int, down: wp.array3d(dtyp
     k = down.shape[2]
     centre = inside_grid(inside, lz, x, y)
     depth[y, x] = wp.uint8(centre * wp.min(int(depth[y, x]) + 1, _RAMP + 1))
-    amount = vec8i()
-    moving = wp.int32(0)
-    for m in range(k):
-        amount[m] = down[y, x, m]
-        moving = moving | amount[m]
-    if moving == 0:
-        return
     west = inside_grid(inside, lz, x - 1, y)
     east = inside_grid(inside, lz, x + 1, y)
     south = inside_grid(inside, lz, x, y - 1)
     north = inside_grid(inside, lz, x, y + 1)
-    left = centre + west + east + south + north
-    if left == 0:
-        add_row_carry(carry, y, amount, k)
-        return
-    reciprocal = _ONE / (4 * centre + west + east + south + north)
-    sent = vec8i()
-    if centre == 1:
-        left -= 1
-        sent = give(incoming, y, x, amount, sent, 4, reciprocal, int(left == 0), k)
-    if west == 1:
-        left -= 1
-        sent = give(incoming, y, x - 1, amount, sent, 1, reciprocal, int(left == 0), k)
-    if east == 1:
-        left -= 1
-        sent = give(incoming, y, x + 1, amount, sent, 1, reciprocal, int(left == 0), k)
-    if south == 1:
-        left -= 1
-        sent = give(incoming, y - 1, x, amount, sent, 1, reciprocal, int(left == 0), k)
-    if north == 1:
-        sent = give(incoming, y + 1, x, amount, sent, 1, reciprocal, 1, k)
+    count = centre + west + east + south + north
+    reciprocal = _ONE / wp.max(4 * centre + west + east + south + north, 1)
+    for m in range(k):
+        amount = down[y, x, m]
+        if amount != 0 and count == 0:
+            wp.atomic_add(carry, y, m, amount)
+        elif amount != 0:
+            left = count
+            sent = wp.int32(0)
+            if centre == 1:
+                left -= 1
+                sent = give(incoming, y, x, m, amount, sent, 4, reciprocal, int(left == 0))
+            if west == 1:
+                left -= 1
+                sent = give(incoming, y, x - 1, m, amount, sent, 1, reciprocal, int(left == 0))
+            if east == 1:
+                left -= 1
+                sent = give(incoming, y, x + 1, m, amount, sent, 1, reciprocal, int(left == 0))
+            if south == 1:
+                left -= 1
+                sent = give(incoming, y - 1, x, m, amount, sent, 1, reciprocal, int(left == 0))
+            if north == 1:
+                sent = give(incoming, y + 1, x, m, amount, sent, 1, reciprocal, 1)
 
 
 @wp.kernel(enable_backward=False)
@@ -304,11 +310,8 @@ def diffuse_voxel(fractions: wp.array4d(dtype=wp.float32), inside: wp.array3d(dt
             down[y, x, m] = 0
         labels[lz, y, x] = wp.uint8(0)
         return
-    requested = quantise_fractions(fractions, lz, y, x)
-    value = requested
-    for m in range(k):
-        value[m] = value[m] + incoming[y, x, m]
-    chosen = choose_material(value, requested, k, voxel_hash(seed, x, y, z), jitter)
+    adjustment = quantise_adjustment(fractions, lz, y, x)
+    chosen = choose_material(fractions, incoming, lz, y, x, adjustment, voxel_hash(seed, x, y, z), jitter)
     share = down_share(int(depth[y, x]), left)
     ahead = inside_scan(inside, lz, p + 1, r, fx, fy)
     behind_below = inside_scan(inside, lz, p - 1, r + 1, fx, fy)
@@ -317,19 +320,18 @@ def diffuse_voxel(fractions: wp.array4d(dtype=wp.float32), inside: wp.array3d(dt
     spread = ahead + behind_below + below + ahead_below
     if spread == 0 and left > 0:
         share = _DOWN_UNIT
-    here = vec8i()
     for m in range(k):
-        error = value[m]
+        error = requested_q16(fractions, lz, y, x, m, adjustment) + incoming[y, x, m]
         if m == chosen:
             error = error - _ONE
         error = wp.clamp(error, -_LIMIT, _LIMIT)
-        down[y, x, m] = (error * share) >> 8
-        here[m] = error - down[y, x, m]
-    if spread > 0:
-        push_in_layer(incoming, inside.shape[2], inside.shape[1], p, r, fx, fy, here, k, ahead, behind_below, below,
-                      ahead_below)
-    elif left == 0:
-        add_row_carry(carry, y, here, k)
+        sent_down = (error * share) >> 8
+        down[y, x, m] = sent_down
+        if spread > 0:
+            push_in_layer(incoming, inside.shape[2], inside.shape[1], p, r, fx, fy, m, error - sent_down, ahead,
+                          behind_below, below, ahead_below)
+        elif left == 0:
+            wp.atomic_add(carry, y, m, error - sent_down)
     labels[lz, y, x] = wp.uint8(chosen + 1)
 
 
