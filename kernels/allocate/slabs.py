@@ -79,7 +79,7 @@ def check_grid_shape(grid_shape: tuple[int, int, int], where: str) -> tuple[int,
 
 
 def _to_device(array: ArrayLike, dtype, ndim: int, name: str, where: str, device) -> wp.array:
-    """Returns ``array`` as a Warp array of ``dtype`` on ``device`` (copying numpy input once)."""
+    """Returns ``array`` as a Warp array of ``dtype`` on ``device`` (numpy input: copied once, none on the CPU)."""
     if isinstance(array, wp.array):
         if array.dtype != dtype or array.ndim != ndim:
             raise PlanError(f"{name} must be a {ndim}-D wp.array of {dtype.__name__}, got {array.ndim}-D "
@@ -94,7 +94,9 @@ def _to_device(array: ArrayLike, dtype, ndim: int, name: str, where: str, device
     if dtype == wp.float32 and not np.issubdtype(host.dtype, np.floating):
         raise PlanError(f"{name} must hold floats, got {host.dtype}", where,
                         "pass volume fractions in [0, 1]")
-    return wp.array(np.ascontiguousarray(host, dtype=numpy_dtype), dtype=dtype, device=device)
+    host = np.ascontiguousarray(host, dtype=numpy_dtype)
+    # on the CPU the kernels read the caller's array in place (allocators never write their inputs)
+    return wp.array(host, dtype=dtype, device=device, copy=not device.is_cpu)
 
 
 def prepare_slab(fractions: ArrayLike, inside: ArrayLike, z0: int, grid_shape: tuple[int, int, int],
