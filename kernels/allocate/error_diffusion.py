@@ -190,12 +190,13 @@ def choose_material(fractions: wp.array4d(dtype=wp.float32), incoming: wp.array3
 
 
 @wp.kernel(enable_backward=False)
-def push_down(inside: wp.array3d(dtype=wp.uint8), lz: int, down: wp.array3d(dtype=wp.int32),
+def push_down(inside: wp.array3d(dtype=wp.uint8), layer: wp.array(dtype=wp.int32), down: wp.array3d(dtype=wp.int32),
               incoming: wp.array3d(dtype=wp.int32), carry: wp.array2d(dtype=wp.int32),
               depth: wp.array2d(dtype=wp.uint8)):
-    """The previous layer's voxel (x, y) splits its downward error over its inside targets in layer ``lz``
-    (centre 4, sides 1; none inside: the row carry); also updates the depth of (x, y) to layer ``lz``."""
+    """The previous layer's voxel (x, y) splits its downward error over its inside targets in the slab layer
+    ``layer[0]`` (centre 4, sides 1; none inside: the row carry); also updates the depth of (x, y) to it."""
     y, x = wp.tid()
+    lz = layer[0]
     k = down.shape[2]
     centre = inside_grid(inside, lz, x, y)
     depth[y, x] = wp.uint8(centre * wp.min(int(depth[y, x]) + 1, _RAMP + 1))
@@ -229,9 +230,11 @@ def push_down(inside: wp.array3d(dtype=wp.uint8), lz: int, down: wp.array3d(dtyp
 
 
 @wp.kernel(enable_backward=False)
-def count_inside_rows(inside: wp.array3d(dtype=wp.uint8), lz: int, counts: wp.array(dtype=wp.int32)):
-    """Inside voxels of each row of layer ``lz``."""
+def count_inside_rows(inside: wp.array3d(dtype=wp.uint8), layer: wp.array(dtype=wp.int32),
+                      counts: wp.array(dtype=wp.int32)):
+    """Inside voxels of each row of slab layer ``layer[0]``."""
     y = wp.tid()
+    lz = layer[0]
     n = wp.int32(0)
     for x in range(inside.shape[2]):
         if inside[lz, y, x] != wp.uint8(0):
@@ -271,10 +274,12 @@ def floor_div(a: wp.int64, b: wp.int64) -> wp.int64:
 
 
 @wp.kernel(enable_backward=False)
-def spread_carries(inside: wp.array3d(dtype=wp.uint8), lz: int, counts: wp.array(dtype=wp.int32),
-                   carry: wp.array2d(dtype=wp.int32), incoming: wp.array3d(dtype=wp.int32)):
+def spread_carries(inside: wp.array3d(dtype=wp.uint8), layer: wp.array(dtype=wp.int32),
+                   counts: wp.array(dtype=wp.int32), carry: wp.array2d(dtype=wp.int32),
+                   incoming: wp.array3d(dtype=wp.int32)):
     """Splits row y's carry exactly over the row's inside voxels (the n-th gets its rank's share)."""
     y = wp.tid()
+    lz = layer[0]
     n = wp.int64(counts[y])
     moving = wp.int32(0)
     for m in range(carry.shape[1]):
@@ -291,6 +296,14 @@ def spread_carries(inside: wp.array3d(dtype=wp.uint8), lz: int, counts: wp.array
             rank += wp.int64(1)
     for m in range(carry.shape[1]):
         carry[y, m] = 0
+
+
+@wp.kernel(enable_backward=False)
+def advance_layer(layer: wp.array(dtype=wp.int32)):
+    """Moves the layer record (slab layer, global layer, grid layers left above) one layer up."""
+    layer[0] = layer[0] + 1
+    layer[1] = layer[1] + 1
+    layer[2] = layer[2] - 1
 
 
 @wp.func(inline=True)
@@ -339,9 +352,12 @@ def diffuse_voxel(fractions: wp.array4d(dtype=wp.float32), inside: wp.array3d(dt
 def diffuse_layer_sequential(fractions: wp.array4d(dtype=wp.float32), inside: wp.array3d(dtype=wp.uint8),
                              depth: wp.array2d(dtype=wp.uint8), incoming: wp.array3d(dtype=wp.int32),
                              down: wp.array3d(dtype=wp.int32), carry: wp.array2d(dtype=wp.int32),
-                             labels: wp.array3d(dtype=wp.uint8), lz: int, z: int, left: int,
+                             labels: wp.array3d(dtype=wp.uint8), layer: wp.array(dtype=wp.int32),
                              seed: wp.uint32, jitter: int):
     """A whole layer in scan order on one thread (the CPU schedule)."""
+    lz = layer[0]
+    z = layer[1]
+    left = layer[2]
     for r in range(inside.shape[1]):
         for p in range(inside.shape[2]):
             diffuse_voxel(fractions, inside, depth, incoming, down, carry, labels, lz, z, left, p, r, seed, jitter)
@@ -351,10 +367,13 @@ def diffuse_layer_sequential(fractions: wp.array4d(dtype=wp.float32), inside: wp
 def diffuse_wavefront_step(fractions: wp.array4d(dtype=wp.float32), inside: wp.array3d(dtype=wp.uint8),
                            depth: wp.array2d(dtype=wp.uint8), incoming: wp.array3d(dtype=wp.int32),
                            down: wp.array3d(dtype=wp.int32), carry: wp.array2d(dtype=wp.int32),
-                           labels: wp.array3d(dtype=wp.uint8), lz: int, z: int, left: int, step: int,
+                           labels: wp.array3d(dtype=wp.uint8), layer: wp.array(dtype=wp.int32), step: int,
                            seed: wp.uint32, jitter: int):
     """One wavefront of a layer: row r processes scan position step - 2 r (the GPU schedule)."""
     r = wp.tid()
+    lz = layer[0]
+    z = layer[1]
+    left = layer[2]
     p = step - 2 * r
     if p >= 0 and p < inside.shape[2]:
         diffuse_voxel(fractions, inside, depth, incoming, down, carry, labels, lz, z, left, p, r, seed, jitter)
@@ -388,6 +407,7 @@ class ErrorDiffusionAllocator(Allocator):
         self._depth = wp.zeros((ny, nx), dtype=wp.uint8, device=device)
         self._carry = wp.zeros((ny, k), dtype=wp.int32, device=device)
         self._rows = wp.zeros(ny, dtype=wp.int32, device=device)
+        self._layer_record = wp.zeros(3, dtype=wp.int32, device=device)  # slab layer, global layer, layers left
         self.next_z0 = 0
 
     def reset(self) -> None:
@@ -402,29 +422,45 @@ class ErrorDiffusionAllocator(Allocator):
         if slab.z0 != self.next_z0:
             raise PlanError(f"error diffusion expected the slab at z0={self.next_z0}, got z0={slab.z0}",
                             self.where, "feed slabs in increasing z without gaps, or restart at z0=0")
-        for lz in range(slab.shape[0]):
-            self._layer(slab, labels, lz)
+        self._layer_record.assign(np.array([0, slab.z0, self.grid_shape[0] - 1 - slab.z0], np.int32))
+        graph = self._capture(slab, labels) if self.schedule == "wavefront" and self.device.is_cuda else None
+        for _ in range(slab.shape[0]):
+            if graph is not None:
+                wp.capture_launch(graph)
+            else:
+                self._layer(slab, labels)
         self.next_z0 = slab.z0 + slab.shape[0]
 
-    def _layer(self, slab: Slab, labels: wp.array, lz: int) -> None:
-        """Brings the previous layer's error into layer ``lz`` of the slab, then scans it."""
+    def _capture(self, slab: Slab, labels: wp.array):
+        """One layer's launches as a CUDA graph (replayed per layer: the layer record advances on the
+        device), or None where graphs cannot be captured (the launches then go one by one)."""
+        try:
+            with wp.ScopedCapture(device=self.device) as capture:
+                self._layer(slab, labels)
+        except Exception:  # noqa: BLE001 (no graph support here: plain launches give the same labels)
+            return None
+        return capture.graph
+
+    def _layer(self, slab: Slab, labels: wp.array) -> None:
+        """Brings the previous layer's error into the recorded layer, scans it and advances the record."""
         _, ny, nx = slab.shape
-        z, device = slab.z0 + lz, self.device
+        device, record = self.device, self._layer_record
         self._incoming.zero_()
         wp.launch(push_down, dim=(ny, nx), device=device,
-                  inputs=[slab.inside, lz, self._down, self._incoming, self._carry, self._depth])
-        wp.launch(count_inside_rows, dim=ny, device=device, inputs=[slab.inside, lz, self._rows])
+                  inputs=[slab.inside, record, self._down, self._incoming, self._carry, self._depth])
+        wp.launch(count_inside_rows, dim=ny, device=device, inputs=[slab.inside, record, self._rows])
         wp.launch(move_carries, dim=1, device=device, inputs=[self._rows, self._carry])
         wp.launch(spread_carries, dim=ny, device=device,
-                  inputs=[slab.inside, lz, self._rows, self._carry, self._incoming])
-        arrays = [slab.fractions, slab.inside, self._depth, self._incoming, self._down, self._carry, labels,
-                  lz, z, self.grid_shape[0] - 1 - z]
+                  inputs=[slab.inside, record, self._rows, self._carry, self._incoming])
+        arrays = [slab.fractions, slab.inside, self._depth, self._incoming, self._down, self._carry, labels, record]
         seed = wp.uint32(self.seed)
         if self.schedule == "sequential":
             wp.launch(diffuse_layer_sequential, dim=1, device=device, inputs=[*arrays, seed, self.jitter_q16])
-            return
-        for step in range(nx + 2 * (ny - 1)):
-            wp.launch(diffuse_wavefront_step, dim=ny, device=device, inputs=[*arrays, step, seed, self.jitter_q16])
+        else:
+            for step in range(nx + 2 * (ny - 1)):
+                wp.launch(diffuse_wavefront_step, dim=ny, device=device,
+                          inputs=[*arrays, step, seed, self.jitter_q16])
+        wp.launch(advance_layer, dim=1, device=device, inputs=[record])
 
 
 def carried_state_bytes(grid_shape: tuple[int, int, int], n_materials: int) -> int:
