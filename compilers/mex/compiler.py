@@ -302,19 +302,20 @@ class MexRun:
     def _write_layer(self, layer: int, moves: list[PathMoves], timeline, commands: dict[int, float]) -> None:
         plan, w = self.plan, self.writer
         height = float(plan.stack.height[layer])
-        area = bead_area(plan.width, height) / plan.profile.filament_area_mm2
         w.layer(layer, float(plan.stack.z_top[layer]), height)
         w.fan(self._fan(layer, bool(timeline["slowed"])))
-        entry, kind = 0, None
+        entry, feature = 0, None
         for m, feed in zip(moves, timeline["feeds"], strict=True):
             if m.path.tool != self.tool:
                 self._tool_change(m.path.tool)
             if entry in commands:
                 w.temperature(commands[entry])
             w.travel(m.points[0])
-            if m.path.kind != kind:
-                w.feature(m.path.kind, plan.width)
-                kind = m.path.kind
+            width = m.path.width or plan.width
+            if (m.path.kind, width) != feature:
+                w.feature(m.path.kind, width)
+                feature = (m.path.kind, width)
+            area = bead_area(width, height) / plan.profile.filament_area_mm2
             before = {i: [f"M104 S{commands[entry + 1 + i]:.1f}"] for i in range(len(m.length))
                       if entry + 1 + i in commands}
             self._mixing(m, before)

@@ -10,6 +10,7 @@ to layer. Open paths may run either way.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 from itertools import groupby
 
 import numpy as np
@@ -58,7 +59,7 @@ def _nearest_neighbour(group: list[ToolPath], here: np.ndarray, seam: str, temps
         if path.closed:
             path = with_seam(path, here, seam)
         elif d_end[i] < d_start[i]:
-            path = ToolPath(path.kind, path.points[::-1].copy(), False, path.order, path.tool)
+            path = replace(path, points=path.points[::-1].copy())
         chain.append(path)
         here = path.end
         current_t = temps[i] if temps is not None else None
@@ -73,7 +74,7 @@ def with_seam(path: ToolPath, here: np.ndarray, seam: str) -> ToolPath:
     else:
         i = int(np.argmin(np.linalg.norm(ring - here, axis=1)))
     rotated = np.vstack([ring[i:], ring[:i], ring[i:i + 1]])
-    return ToolPath(path.kind, rotated, True, path.order, path.tool)
+    return replace(path, points=rotated)
 
 
 def travel_length(chain: list[ToolPath], here: np.ndarray) -> float:
@@ -125,4 +126,4 @@ def _ends(starts, ends, order, flipped):
 def _oriented(path: ToolPath, flipped: bool) -> ToolPath:
     if not flipped:
         return path
-    return ToolPath(path.kind, path.points[::-1].copy(), False, path.order, path.tool)
+    return replace(path, points=path.points[::-1].copy())

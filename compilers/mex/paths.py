@@ -28,6 +28,7 @@ class ToolPath:
         closed: Whether it is a loop (its start may be rotated to place the seam).
         order: Sort key within the layer (perimeters inside-out, then infill).
         tool: Tool index on multi-tool printers.
+        width: Bead width (mm) when not the print's line width (gap fill).
     """
 
     kind: str
@@ -35,6 +36,7 @@ class ToolPath:
     closed: bool
     order: int = 0
     tool: int = 0
+    width: float | None = None
 
     @property
     def start(self) -> np.ndarray:

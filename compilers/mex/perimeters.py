@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from .layers import LayerFrame, contours
-from .paths import EXTERNAL_PERIMETER, PERIMETER, SKIRT, ToolPath
+from .paths import EXTERNAL_PERIMETER, GAP_FILL, PERIMETER, SKIRT, ToolPath
 
 
 def perimeter_paths(sdf: np.ndarray, frame: LayerFrame, width: float, count: int,
@@ -24,6 +24,31 @@ def perimeter_paths(sdf: np.ndarray, frame: LayerFrame, width: float, count: int
         kind = EXTERNAL_PERIMETER if k == 0 else PERIMETER
         for loop in contours(sdf, -(k + 0.5) * width, frame, tolerance, min_length=2 * width):
             paths.append(ToolPath(kind, loop, True, order=count - k))
+    return paths
+
+
+def gap_fill_paths(sdf: np.ndarray, frame: LayerFrame, width: float, count: int,
+                   tolerance: float) -> list[ToolPath]:
+    """Half-width loops where perimeter ``k`` (``k >= 1``) does not fit but perimeter ``k - 1`` leaves a gap.
+
+    Where the in-plane depth reaches past ``(k + 1/4) w`` but no point deeper than ``(k + 1/2) w`` (where
+    perimeter ``k`` runs) lies within half a line, a strip up to half a line wide would stay empty along the
+    ridge; it is filled by the contour at ``-(k + 1/4) w`` of those places alone, printed ``w / 2`` wide
+    (there and back along the ridge).
+    """
+    from scipy import ndimage
+
+    reach = max(1, int(np.ceil(0.5 * width / min(frame.pitch))))
+    paths = []
+    for k in range(1, count):
+        gap = sdf < -(k + 0.25) * width
+        covered = ndimage.binary_dilation(sdf < -(k + 0.5) * width, iterations=reach)
+        uncovered = gap & ~covered
+        if not uncovered.any():
+            continue
+        masked = np.where(ndimage.binary_dilation(uncovered, iterations=1) & ~covered, sdf, np.float32(width))
+        for loop in contours(masked, -(k + 0.25) * width, frame, tolerance / 4, min_length=width):
+            paths.append(ToolPath(GAP_FILL, loop, True, order=count - k, width=width / 2))
     return paths
 
 

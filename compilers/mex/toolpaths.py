@@ -4,14 +4,14 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .infill import gyroid, rectilinear, scan_axis, solid_mask
 from .layers import LayerFrame, bilinear, densify
 from .paths import ToolPath
-from .perimeters import is_thin, overhang_area, perimeter_paths, skirt_paths
+from .perimeters import gap_fill_paths, is_thin, overhang_area, perimeter_paths, skirt_paths
 
 INFILL_OVERLAP = 0.15  # of a line width: infill reaches this far into the innermost perimeter's bead
 
@@ -93,6 +93,7 @@ def plan_layer(window: LayerWindow, frame: LayerFrame, settings: PathSettings, h
     """Perimeters, infill (and skirt/brim on the first layer) for one layer."""
     sdf = window.sample.planar
     paths = perimeter_paths(sdf, frame, settings.width, settings.perimeters, settings.tolerance)
+    paths += gap_fill_paths(sdf, frame, settings.width, settings.perimeters, settings.tolerance)
     if window.index == 0:
         paths += skirt_paths(sdf, frame, settings.width, settings.skirt_loops, settings.skirt_distance,
                              settings.brim_lines, settings.tolerance)
@@ -148,10 +149,10 @@ def assign_tools(paths: list[ToolPath], fractions: np.ndarray, frame: LayerFrame
         tool = np.argmax(np.stack([bilinear(fractions[..., c], frame, points) for c in range(fractions.shape[2])],
                                   axis=1), axis=1)
         if np.all(tool == tool[0]):
-            out.append(ToolPath(path.kind, path.points, path.closed, path.order, int(tool[0])))
+            out.append(replace(path, tool=int(tool[0])))
             continue
         cuts = np.flatnonzero(tool[1:] != tool[:-1]) + 1
         for a, b in zip(np.concatenate([[0], cuts]), np.concatenate([cuts, [len(points) - 1]]), strict=True):
             if b > a:
-                out.append(ToolPath(path.kind, points[a:b + 1], False, path.order, int(tool[a])))
+                out.append(replace(path, points=points[a:b + 1], closed=False, tool=int(tool[a])))
     return out

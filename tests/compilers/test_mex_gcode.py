@@ -228,3 +228,24 @@ def test_folder_output_and_cancel_leave_nothing_partial(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         wf.compile(design, "mex", tmp_path / "cut.gcode", coarse=True, device="cpu", progress=interrupt)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["job"]
+
+
+def test_gap_fill_where_the_second_perimeter_does_not_fit(tmp_path):
+    """A 1.2 mm neck (depth 0.6 mm) takes the external perimeter but not perimeter 1 (0.675 mm deep)."""
+    design = wf.box((30, 1.2, 3)) | wf.box((10, 10, 3)).translate((-15, 0, 0))
+    out = tmp_path / "neck.gcode"
+    manifest = wf.compile(design, "mex", out, device="cpu", pitch_fraction=0.5)
+    program = read_gcode(out)
+    gaps = [m for m in program.moves if m.kind == "Gap fill" and m.e > 0 and m.length > 0]
+    assert gaps and all(m.width == pytest.approx(0.225) for m in gaps)
+    x = np.array([(m.start[0] + m.end[0]) / 2 for m in gaps]) - offset_of(manifest)[0]
+    assert x.min() > -10.5 and x.max() > 10  # along the neck, not in the square block
+    centres = np.array([[*(m.start + m.end) / 2, m.z - m.height / 2] for m in gaps]) - offset_of(manifest)
+    angles = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+    ring = np.stack([np.cos(angles), np.sin(angles), np.zeros(8)], axis=1) * (0.225 / 2)
+    assert wf.sample(design, (centres[:, None, :] + ring[None]).reshape(-1, 3)).sdf.max() <= 0.0
+    filament_area = np.pi * 1.75 ** 2 / 4
+    for m in gaps:
+        if m.length >= 0.3:
+            section = (m.width - m.height) * m.height + np.pi * m.height ** 2 / 4
+            assert m.e == pytest.approx(m.length * section / filament_area, rel=0.01)
