@@ -58,7 +58,9 @@ class InkjetRun:
 
     def __init__(self, plan: InkjetPlan, out: Path, progress: Progress):
         self.plan, self.out, self.progress = plan, out, progress
+        progress("prepare kernel", 0.0)
         self.voxels = VoxelRun(plan, InkjetKernel(plan), progress, TILE)
+        progress("prepare kernel", 1.0)
 
     def execute(self) -> Manifest:
         started = time.perf_counter()

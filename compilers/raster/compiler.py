@@ -51,7 +51,9 @@ class RasterCompiler(Compiler):
         started, options = time.perf_counter(), plan.options
         workers = options.workers or os.cpu_count() or 1
         contone = options.depth > 1
+        progress("prepare kernel", 0.0)
         voxels = VoxelRun(plan, InkjetKernel(plan, keep_fractions=contone), progress, TILE)
+        progress("prepare kernel", 1.0)
         names = [m.name for m in plan.materials]
         with staged_output(out) as folder:
             with RasterStackWriter(folder, names, plan.grid.voxel, options.depth, options.format, options.prefix,
