@@ -21,6 +21,7 @@ than others), which the writers never do silently.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -181,6 +182,9 @@ def validate_voxel(printer: PrinterProfile, voxel_mm: tuple[float, float, float]
     pitch = printer.pitch_for(mode)
     cells = []
     for axis, size, cell in zip(_AXES, voxel_mm, pitch, strict=True):
+        if not math.isfinite(size):
+            raise PlanError(f"voxel size {size} mm along {axis} is not a finite number", f"voxel_mm[{axis}]",
+                            f"give a whole number of printer cells, e.g. {cell:.5f} mm")
         count = round(size / cell)
         if count < 1 or abs(count * cell - size) > VOXEL_TOLERANCE * size:
             raise PlanError(

@@ -67,6 +67,10 @@ DESIGN_CASES = [
                  "--voxel", "1e9,1e9,1e9"),
     compile_case("voxel_negative", DESIGNS / "good_bar.py", "PlanError", "does not fit the J750 grid",
                  "--voxel", "-1,1,1"),
+    compile_case("voxel_nan", DESIGNS / "good_bar.py", "PlanError", "voxel size nan mm along x is not a finite",
+                 "--voxel", "nan,1,1"),
+    compile_case("voxel_inf", DESIGNS / "good_bar.py", "PlanError", "voxel size inf mm along x is not a finite",
+                 "--voxel", "inf,1,1"),
     Case("missing_design", ("info", str(DESIGNS / "no_such_file.py")), "DesignFileError", "does not exist"),
 ]
 
