@@ -44,10 +44,13 @@ def compile_design(design, target: str, out, progress: Progress | None = None, w
     ``out`` is checked first (:func:`wfab.compilers.staging.check_output_target`): an existing file or foreign
     folder is an error, and a previous wfab output is replaced only with ``force=True``. With ``client`` (a
     ``distributed.Client``) or ``cluster`` (``"local[:N]"`` or a scheduler address) the plan runs on a Dask
-    cluster (:mod:`wfab.compilers.cluster`); ``resume`` continues such a job from its task records.
+    cluster (:mod:`wfab.compilers.cluster`). Inkjet compiles in this process run z-range by z-range with
+    records in a hidden staging folder (:mod:`wfab.compilers.cluster.local`); ``resume`` continues a job,
+    local or cluster, from the records an interrupted run left, to the same bytes.
     """
-    if resume and client is None and cluster is None:
-        raise PlanError("resume applies to cluster compiles", "--resume", "add --cluster (or client=)")
+    if resume and target != "inkjet":
+        raise PlanError(f"resume applies to inkjet compiles, not {target!r}", "--resume",
+                        "compile this target without --resume")
     from wfab.compilers.staging import check_output_target, replacing_allowed
     from wfab.design_io import check_graph
 
@@ -61,5 +64,9 @@ def compile_design(design, target: str, out, progress: Progress | None = None, w
         from wfab.compilers.cluster import run_on_cluster
 
         return run_on_cluster(plan, out, progress or no_progress, client, cluster, force, resume)
+    if target == "inkjet":
+        from wfab.compilers.cluster.local import run_locally
+
+        return run_locally(plan, out, progress or no_progress, force, resume)
     with replacing_allowed(out) if force else nullcontext():
         return compiler.run(plan, out, progress or no_progress)

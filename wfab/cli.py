@@ -74,7 +74,9 @@ def build_parser(target: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--cluster", metavar="ADDRESS|local[:N]",
                    help="run on a Dask cluster: a scheduler address (tcp://HOST:8786) or local worker processes")
-    p.add_argument("--resume", action="store_true", help="with --cluster: continue a stopped job from its task records")
+    p.add_argument("--resume", action="store_true",
+                   help="inkjet: continue an interrupted compile of the same job from its records (and keep this "
+                   "one's on Ctrl-C)")
     _add_target_flags(p, target)
 
     p = sub.add_parser("send", help="stream a G-code file to a printer over a serial port")
@@ -259,8 +261,9 @@ def main(argv: list[str] | None = None) -> int:
         return COMMANDS[args.command](args)
     except BrokenPipeError:
         return 0
-    except KeyboardInterrupt:
-        print("wfab: cancelled; no partial output was left in place", file=sys.stderr)
+    except KeyboardInterrupt as interrupt:
+        said = " ".join(str(interrupt).split()) if isinstance(interrupt, WfabError) else ""
+        print(f"wfab: {said or 'cancelled; no partial output was left in place'}", file=sys.stderr)
         return 130
     except WfabError as error:
         if args.debug:

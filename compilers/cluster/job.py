@@ -27,10 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from wfab.compilers.base import Manifest, Progress
 from wfab.compilers.cluster.data import pack_design_data
 from wfab.compilers.cluster.records import finished_records, records_folder, resumable
 from wfab.compilers.cluster.task import DIGITS, PROGRESS_TOPIC, JobSpec, run_range, slice_name, summary
+from wfab.compilers.contract import Manifest, Progress
 from wfab.compilers.inkjet.compiler import InkjetRun
 from wfab.compilers.inkjet.slab_kernel import TILE
 from wfab.compilers.shared.materials import palette_rgba
@@ -96,10 +96,7 @@ class ClusterJob:
     def _job_spec(self) -> JobSpec:
         from wfab.design_io import from_json, to_json
 
-        nz = self.plan.grid_zyx[0]
-        if nz + self.plan.options.min_slices >= 10 ** DIGITS:
-            raise PlanError(f"more than {10 ** DIGITS} slices do not fit {DIGITS} digits", str(self.out),
-                            "use a coarser layer height")
+        nz = self._check_digits()
         document = to_json(self.plan.design)
         if from_json(document, "cluster job").key != self.plan.design.key:
             raise PlanError("the design does not survive its JSON document, so workers cannot rebuild it",
@@ -108,6 +105,14 @@ class ClusterJob:
         key = job_key(document, options, self.plan.target, self.out)
         staging = self.out.parent / f".{self.out.name}.partial-cluster-{key}"
         return JobSpec(key, document, options, str(staging), nz)
+
+    def _check_digits(self) -> int:
+        """The grid's layer count, checked to fit the slice names' digits."""
+        nz = self.plan.grid_zyx[0]
+        if nz + self.plan.options.min_slices >= 10 ** DIGITS:
+            raise PlanError(f"more than {10 ** DIGITS} slices do not fit {DIGITS} digits", str(self.out),
+                            "use a coarser layer height")
+        return nz
 
     def execute(self) -> Manifest:
         """Run every task, merge, rename; the manifest of the finished output."""
@@ -202,12 +207,15 @@ class ClusterJob:
         with staged_output(self.out, self.force) as final:
             files, stack = self._arrange_slices(records, final)
             manifest = _MergedInkjetRun(self.plan, self.out, voxels)._manifest(final, files, stack, started)
-            manifest.data["timings"].update(cluster_tasks=len(records),
-                                            cluster_task_wall_s=float(sum(float(r["wall_s"]) for r in records)))
+            manifest.data["timings"].update(self._task_timings(records))
             manifest.write(final / "manifest.json")
         shutil.rmtree(self.staging, ignore_errors=True)
         self.progress("encode", 1.0)
         return manifest
+
+    def _task_timings(self, records: list[dict]) -> dict:
+        """What the manifest's timings say of the tasks."""
+        return {"cluster_tasks": len(records), "cluster_task_wall_s": float(sum(float(r["wall_s"]) for r in records))}
 
     def _arrange_slices(self, records: list[dict], final: Path) -> tuple[list[Path], StackSummary]:
         """The slice files moved into ``final``: empty end layers dropped and the rest renumbered (unless

@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 import secrets
 import shutil
+import sys
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -75,7 +76,9 @@ def prepared(job: JobSpec):
 
 
 def _this_worker():
-    """The Dask worker running this task, or None outside one."""
+    """The Dask worker running this task, or None outside one (never importing Dask for an in-process run)."""
+    if "distributed" not in sys.modules:
+        return None
     try:
         from distributed import get_worker
 
@@ -114,9 +117,25 @@ def run_range(job: JobSpec, k0: int, k1: int, data: list[DataPayload], below: di
                           "write the output to storage every worker mounts at the same path")
     install(data)
     plan, kernel = prepared(job)
+    return compile_range(job, plan, kernel, (k0, k1), below, _progress_sender(job, k0, k1), started)
+
+
+def compile_range(job: JobSpec, plan, kernel, z_range: tuple[int, int], below: dict | None, progress,
+                  started: float | None = None) -> dict:
+    """Compile layers ``z_range`` of ``plan`` with its loaded ``kernel`` into the staging folder and record them
+    (:func:`run_range` without the worker's set-up; the in-process executor calls it directly).
+
+    Raises:
+        OutputError: The staging folder vanished.
+    """
     from wfab.compilers.inkjet.slab_kernel import TILE
 
-    voxels = VoxelRun(plan, kernel, _progress_sender(job, k0, k1), TILE)
+    (k0, k1), started = z_range, time.perf_counter() if started is None else started
+    staging = Path(job.staging)
+    if not staging.is_dir():
+        raise OutputError("the staging folder vanished during the compile", str(staging),
+                          "keep the output's parent folder in place while compiling, then run again")
+    voxels = VoxelRun(plan, kernel, progress, TILE)
     voxels.start_range(k0, None if below is None else below["carry"])
     counts, nonempty, sizes, seconds = _write_slices(job, plan, voxels, k0, k1)
     record = {"k0": k0, "k1": k1, "counts": counts, "nonempty": nonempty, "slice_bytes": sizes,

@@ -249,8 +249,8 @@ def test_cluster_values_and_unsupported_targets_are_clear_errors(tmp_path):
     for bad in ("local:0", "localhost", "10.0.0.1:8786"):
         with pytest.raises(PlanError, match="--cluster"):
             parse_cluster(bad)
-    with pytest.raises(PlanError, match="resume applies to cluster compiles"):
-        wf.compile(graded_bar(), target="inkjet", out=tmp_path / "a", voxel=VOXEL, resume=True)
+    with pytest.raises(PlanError, match="resume applies to inkjet compiles"):  # in-process resume: test_resume.py
+        wf.compile(graded_bar(), target="raster", out=tmp_path / "a", voxel=VOXEL, resume=True)
 
 
 def test_raster_target_on_a_cluster_is_refused(client, tmp_path):
