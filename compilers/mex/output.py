@@ -8,6 +8,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from wfab.compilers.staging import check_output_target, replace_allowed
 from wfab.errors import CompileCancelled, OutputError
 
 
@@ -16,14 +17,11 @@ def staged_file(out: Path) -> Iterator[Path]:
     """Yield a partial path beside ``out``; renamed to ``out`` on success, deleted on error or Ctrl-C.
 
     Raises:
-        OutputError: ``out`` exists (wfab never overwrites a file it did not write in this call) or the rename
+        OutputError: ``out`` exists and is not a previous wfab output replaced with ``--force``, or the rename
             fails.
         CompileCancelled: The block was interrupted with Ctrl-C.
     """
-    out = Path(out).absolute()
-    if out.exists() or out.is_symlink():
-        raise OutputError("the output file exists; wfab will not overwrite it", str(out),
-                          "choose another output path, or remove the file yourself")
+    out = check_output_target(out, replace_allowed(out))  # an existing file: ours, and --force given
     partial = out.with_name(f".{out.name}.partial-{secrets.token_hex(4)}")
     try:
         yield partial

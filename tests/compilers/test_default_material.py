@@ -35,3 +35,29 @@ def test_a_design_with_material_intent_has_no_note(tmp_path):
     part = wf.sphere(2.0).with_attribute("volume_fractions", wf.fractions(agilus30=1.0))
     manifest = wf.compile(part, "inkjet", tmp_path / "s", coarse=True, device="cpu", gcvf=False)
     assert manifest.data["notes"] == [] and manifest.data["materials"][0]["name"].startswith("Agilus")
+
+
+def test_recompiling_a_single_file_output_needs_force(tmp_path):
+    from wfab.errors import OutputError
+
+    design = wf.box((6.0, 4.0, 0.6))
+    out = tmp_path / "part.gcode"
+    wf.compile(design, "mex", out, device="cpu")
+    first = out.read_bytes()
+    try:
+        wf.compile(design, "mex", out, device="cpu")
+    except OutputError as error:
+        assert "--force" in str(error)
+    else:
+        raise AssertionError("replacing without --force must fail")
+    wf.compile(design, "mex", out, device="cpu", force=True)
+    assert out.read_bytes() == first
+    foreign = tmp_path / "notes.gcode"
+    foreign.write_text("G28\n")
+    try:
+        wf.compile(design, "mex", foreign, device="cpu", force=True)
+    except OutputError as error:
+        assert "did not write" in str(error)
+    else:
+        raise AssertionError("a file wfab did not write is never replaced")
+    assert foreign.read_text() == "G28\n"
