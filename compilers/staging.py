@@ -181,13 +181,15 @@ def current_umask() -> int:
 
 
 @contextmanager
-def staged_output(out: str | Path, force: bool | None = None) -> Iterator[Path]:
+def staged_output(out: str | Path, force: bool | None = None, create_parent: bool = True) -> Iterator[Path]:
     """Work in a temporary sibling of ``out`` and rename it to ``out`` at the end.
 
     Args:
         out: The output folder.
         force: Allow replacing a previous wfab output; ``None`` allows it only inside
             :func:`replacing_allowed` for ``out`` (how ``wf.compile(..., force=True)`` passes it on).
+        create_parent: Create ``out``'s missing parent; ``False`` where the caller's own work lies there
+            already, so a parent that vanished mid-compile is an error, not silently made again.
 
     Raises:
         OutputError: ``out`` may not be replaced (see :func:`check_output_target`), its place cannot be
@@ -197,7 +199,7 @@ def staged_output(out: str | Path, force: bool | None = None) -> Iterator[Path]:
     if force is None:
         force = replace_allowed(out)
     out = check_output_target(out, force)
-    partial = _make_partial(out)
+    partial = _make_partial(out, create_parent)
     try:
         yield partial
     except KeyboardInterrupt as interrupt:
@@ -212,9 +214,10 @@ def staged_output(out: str | Path, force: bool | None = None) -> Iterator[Path]:
     _replace(partial, out, force)
 
 
-def _make_partial(out: Path) -> Path:
+def _make_partial(out: Path, create_parent: bool = True) -> Path:
     try:
-        out.parent.mkdir(exist_ok=True)
+        if create_parent:
+            out.parent.mkdir(exist_ok=True)
         partial = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
         partial.chmod(0o777 & ~current_umask())
         return partial

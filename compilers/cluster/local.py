@@ -25,19 +25,21 @@ from __future__ import annotations
 import logging
 import shutil
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 
 from wfab.compilers.cluster.job import ClusterJob, job_key
-from wfab.compilers.cluster.task import JobSpec, compile_range, summary
+from wfab.compilers.cluster.task import JobSpec, record_range, summary, task_threads, write_range
 from wfab.compilers.contract import Manifest, Progress
 from wfab.compilers.inkjet.slab_kernel import TILE
 from wfab.compilers.shared.png_stack import pick_compressor
-from wfab.compilers.shared.voxel_run import slab_plan
+from wfab.compilers.shared.voxel_run import FinishedSlab, VoxelRun, slab_plan
 from wfab.errors import CompileCancelled, OutputError, PlanError
 from wfab.kernels.schedule import split_layers
 
-RANGE_SLABS = 4  # slabs per z-range: how much work a stop can lose, against one pipeline drain per range
+RANGE_SLABS = 4  # slabs per z-range: at most this much work is lost by a stop (records are cheap)
 _LOG = logging.getLogger("wfab.compile")
 
 
@@ -46,6 +48,45 @@ def local_ranges(plan) -> list[tuple[int, int]]:
     slabs = slab_plan(plan, TILE, plan.options.dither == "error-diffusion")
     parts = -(-len(slabs) // RANGE_SLABS)
     return split_layers(slabs.layers, parts, slabs.slab_layers)
+
+
+def missing_stretches(ranges: list[tuple[int, int]], done: dict[int, dict]) -> list[list[tuple[int, int]]]:
+    """The runs of consecutive z-ranges not in ``done``, bottom up."""
+    stretches: list[list[tuple[int, int]]] = []
+    for index, z_range in enumerate(ranges):
+        if z_range[0] in done:
+            continue
+        if index and ranges[index - 1][0] not in done and stretches:
+            stretches[-1].append(z_range)
+        else:
+            stretches.append([z_range])
+    return stretches
+
+
+def slabs_until(slabs: Iterator[FinishedSlab], k1: int) -> Iterator[FinishedSlab]:
+    """The slabs of ``slabs`` up to the one ending at layer ``k1`` (z-ranges hold whole slabs), leaving the rest.
+
+    Raises:
+        PlanError: A slab crosses ``k1``.
+    """
+    for slab in slabs:
+        yield slab
+        end = slab.z0 + slab.labels.shape[0]
+        if end > k1:
+            raise PlanError(f"the slab at layer {slab.z0} crosses the z-range edge {k1}", "local job",
+                            "z-ranges of a local job are whole slabs; report this as a bug")
+        if end == k1:
+            return
+
+
+@contextmanager
+def file_system_errors(staging: Path) -> Iterator[None]:
+    """File system failures inside the block (the folder vanished, the disk filled up) as an OutputError."""
+    try:
+        yield
+    except OSError as error:
+        raise OutputError(f"cannot write the slices: {error.strerror or error}", str(staging),
+                          "keep the output folder in place and room on its disk, then run again") from error
 
 
 def staging_folder(out: Path, key: str) -> Path:
@@ -105,38 +146,59 @@ class LocalJob(ClusterJob):
         return done
 
     def _run_tasks(self, done: dict[int, dict]) -> list[dict]:
-        """Run the unfinished z-ranges in order (each continuing from the one below where layers carry state)."""
-        chained, kernel = self._chained(), None
-        records, below = dict(done), None
-        for k0, k1 in self.ranges:
-            if k0 in done:
-                below = done[k0]
-                self._fractions[k0] = 1.0
-                continue
+        """Run each stretch of unfinished z-ranges as one stream of slabs (where layers carry state, the one
+        stretch above the finished ranges continues from the last of them)."""
+        records, kernel = dict(done), None
+        for k0 in done:
+            self._fractions[k0] = 1.0
+        for stretch in missing_stretches(self.ranges, done):
             if kernel is None:
                 from wfab.compilers.inkjet.slab_kernel import InkjetKernel
 
                 kernel = InkjetKernel(self.plan)
-            below = self._compile_range(kernel, (k0, k1), below if chained else None)
-            records[k0] = summary(below, k1 == self.job.layers)
-            self._fractions[k0] = 1.0
-            self._report()
+            below = records.get(self._range_below(stretch[0][0])) if self._chained() else None
+            with file_system_errors(self.staging):
+                records.update(self._run_stretch(kernel, stretch, below))
         return [records[k0] for k0, _ in self.ranges]
 
-    def _compile_range(self, kernel, z_range: tuple[int, int], below: dict | None) -> dict:
-        """One z-range's record; a file system failure (the folder vanished or filled up) is an OutputError."""
-        try:
-            return compile_range(self.job, self.plan, kernel, z_range, below, self._range_progress(z_range[0]),
-                                 time.perf_counter())
-        except OSError as error:
-            raise OutputError(f"cannot write the slices: {error.strerror or error}", str(self.staging),
-                              "check that the output folder stays in place and its disk has room, then run "
-                              "again") from error
+    def _finish(self, records: list[dict], started: float) -> Manifest:
+        with file_system_errors(self.staging):
+            return super()._finish(records, started)
 
-    def _range_progress(self, k0: int) -> Progress:
-        """``progress`` of one z-range, reported as the whole job's."""
+    def _range_below(self, k0: int) -> int | None:
+        starts = [start for start, _ in self.ranges]
+        index = starts.index(k0)
+        return starts[index - 1] if index else None
+
+    def _run_stretch(self, kernel, stretch: list[tuple[int, int]], below: dict | None) -> dict[int, dict]:
+        """Consecutive z-ranges from one slab stream (no pipeline restart between them), each recorded as soon
+        as its slices are on disk; their records, by first layer."""
+        workers = self.job.options.workers or task_threads()
+        voxels = VoxelRun(self.plan, kernel, self._stretch_progress(stretch), TILE)
+        voxels.start_range(stretch[0][0], None if below is None else below["carry"])
+        slabs = voxels.slabs(workers, (stretch[0][0], stretch[-1][1]))
+        recorded: dict[int, dict] = {}
+        try:
+            for k0, k1 in stretch:
+                started = time.perf_counter()
+                before = {"inside_voxels": voxels.inside_voxels, "timings": dict(voxels.timings)}
+                written = write_range(self.job, self.plan, slabs_until(slabs, k1), k0, workers)
+                below = record_range(self.job, voxels, (k0, k1), written, started, below, before)
+                recorded[k0] = summary(below, k1 == self.job.layers)
+                self._fractions[k0] = 1.0
+                self._report()
+        finally:
+            slabs.close()
+        return recorded
+
+    def _stretch_progress(self, stretch: list[tuple[int, int]]) -> Progress:
+        """``progress`` of a stretch's slab stream, reported as the whole job's."""
+        first, layers = stretch[0][0], stretch[-1][1] - stretch[0][0]
+
         def report(stage: str, fraction: float) -> None:
-            self._fractions[k0] = float(fraction)
+            done = first + float(fraction) * layers
+            for k0, k1 in stretch:
+                self._fractions[k0] = min(1.0, max(0.0, (done - k0) / (k1 - k0)))
             self._report()
         return report
 

@@ -17,6 +17,7 @@ import shutil
 import sys
 import time
 from collections import OrderedDict
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,7 +27,7 @@ from wfab.compilers.cluster.connect import THREADS_ENV
 from wfab.compilers.cluster.data import DataPayload, install
 from wfab.compilers.cluster.records import drop_carry, records_folder, save_record
 from wfab.compilers.inkjet.options import InkjetOptions
-from wfab.compilers.shared.voxel_run import VoxelRun
+from wfab.compilers.shared.voxel_run import FinishedSlab, VoxelRun
 from wfab.errors import OutputError
 
 DIGITS = 5  # zero-padded slice number width (the slice stack writer's default)
@@ -98,7 +99,7 @@ def _progress_sender(job: JobSpec, k0: int, k1: int):
     return send
 
 
-def _task_threads() -> int:
+def task_threads() -> int:
     """Threads for one task's slabs and PNG encoding: ``WFAB_CLUSTER_THREADS`` (local clusters set it), else
     this worker's share of the cores (a worker that runs several tasks at once splits them)."""
     chosen = int(os.environ.get(THREADS_ENV, "0") or 0)
@@ -117,34 +118,32 @@ def run_range(job: JobSpec, k0: int, k1: int, data: list[DataPayload], below: di
                           "write the output to storage every worker mounts at the same path")
     install(data)
     plan, kernel = prepared(job)
-    return compile_range(job, plan, kernel, (k0, k1), below, _progress_sender(job, k0, k1), started)
-
-
-def compile_range(job: JobSpec, plan, kernel, z_range: tuple[int, int], below: dict | None, progress,
-                  started: float | None = None) -> dict:
-    """Compile layers ``z_range`` of ``plan`` with its loaded ``kernel`` into the staging folder and record them
-    (:func:`run_range` without the worker's set-up; the in-process executor calls it directly).
-
-    Raises:
-        OutputError: The staging folder vanished.
-    """
     from wfab.compilers.inkjet.slab_kernel import TILE
 
-    (k0, k1), started = z_range, time.perf_counter() if started is None else started
-    staging = Path(job.staging)
-    if not staging.is_dir():
-        raise OutputError("the staging folder vanished during the compile", str(staging),
-                          "keep the output's parent folder in place while compiling, then run again")
-    voxels = VoxelRun(plan, kernel, progress, TILE)
+    voxels = VoxelRun(plan, kernel, _progress_sender(job, k0, k1), TILE)
     voxels.start_range(k0, None if below is None else below["carry"])
-    counts, nonempty, sizes, seconds = _write_slices(job, plan, voxels, k0, k1)
+    workers = job.options.workers or task_threads()
+    written = write_range(job, plan, voxels.slabs(workers, (k0, k1)), k0, workers)
+    return record_range(job, voxels, (k0, k1), written, started, below)
+
+
+def record_range(job: JobSpec, voxels: VoxelRun, z_range: tuple[int, int], written: tuple, started: float,
+                 below: dict | None, before: dict | None = None) -> dict:
+    """Record the z-range whose slices :func:`write_range` wrote (see :mod:`.records`) and drop the carried
+    state of the range below; the record. ``before`` holds ``voxels``' running totals (inside voxels, timings)
+    at the range's start, for a run that did earlier ranges too (its record keeps this range's share)."""
+    (k0, k1), (counts, nonempty, sizes, seconds) = z_range, written
+    partial = voxels.partial(k0, k1)
+    if before is not None:
+        partial["inside_voxels"] -= before["inside_voxels"]
+        partial["timings"] = {name: value - before["timings"][name] for name, value in partial["timings"].items()}
     record = {"k0": k0, "k1": k1, "counts": counts, "nonempty": nonempty, "slice_bytes": sizes,
-              "encode_thread_s": seconds[0], "write_thread_s": seconds[1], "partial": voxels.partial(k0, k1),
+              "encode_thread_s": seconds[0], "write_thread_s": seconds[1], "partial": partial,
               "carry": voxels.carry(), "wall_s": time.perf_counter() - started,
               "worker": getattr(_this_worker(), "address", "")}
-    save_record(staging, record)
+    save_record(Path(job.staging), record)
     if below is not None:
-        drop_carry(staging, int(below["k0"]))
+        drop_carry(Path(job.staging), int(below["k0"]))
     return record
 
 
@@ -153,20 +152,20 @@ def summary(record: dict, keep_carry: bool = False) -> dict:
     return {key: value for key, value in record.items() if key != "carry" or keep_carry}
 
 
-def _write_slices(job: JobSpec, plan, voxels: VoxelRun, k0: int, k1: int):
-    """Encode the z-range's slices in a private folder, then move them to their global names."""
+def write_range(job: JobSpec, plan, slabs: Iterable[FinishedSlab], k0: int, workers: int) -> tuple:
+    """Encode the finished ``slabs`` of a z-range starting at ``k0`` in a private folder, then move them to
+    their global names; (label counts, non-empty layers, slice sizes, (encode, write) thread seconds)."""
     from wfab.compilers.shared.materials import palette_rgba
     from wfab.compilers.shared.png_stack import SliceStackWriter
 
     options = job.options
-    workers = options.workers or _task_threads()
     work = records_folder(Path(job.staging)) / f"work-{k0:07d}-{secrets.token_hex(4)}"
     work.mkdir()  # never parents: a staging folder the client removed stays removed
     nonempty: list[np.ndarray] = []
     try:
         with SliceStackWriter(work, options.prefix, palette_rgba(plan.materials), workers=workers, min_slices=0,
                               keep_empty=True, compressor=options.compressor) as writer:
-            for slab in voxels.slabs(workers, (k0, k1)):
+            for slab in slabs:
                 writer.write_slab(slab.labels, slab.rows)
                 nonempty.append(slab.labels.reshape(slab.labels.shape[0], -1).any(axis=1))
             files = writer.close()

@@ -65,17 +65,22 @@ def records(out: Path) -> dict[int, dict]:
     return finished_records(folders[0], "slice_", 5) if folders else {}
 
 
-def interrupt_after(args: list[str], out: Path, count: int, how: signal.Signals) -> subprocess.CompletedProcess:
-    """Run ``args``; once ``count`` records exist, freeze the process and kill or interrupt it."""
+def recorded(out: Path) -> int:
+    folders = staging_of(out)
+    return len(list((folders[0] / ".wfab-tasks").glob("task_*.npz"))) if folders else 0
+
+
+def interrupt_after(args: list[str], out: Path, more: int, how: signal.Signals) -> subprocess.CompletedProcess:
+    """Run ``args``; once it has recorded ``more`` z-ranges, freeze the process and kill or interrupt it."""
+    wanted = recorded(out) + more
     process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 300
     while process.poll() is None and time.monotonic() < deadline:
-        folders = staging_of(out)
-        if folders and len(list((folders[0] / ".wfab-tasks").glob("task_*.npz"))) >= count:
+        if recorded(out) >= wanted:
             process.send_signal(signal.SIGSTOP)
             break
         time.sleep(0.005)
-    assert process.poll() is None, f"the compile ended before {count} ranges were recorded"
+    assert process.poll() is None, f"the compile ended before {more} more ranges were recorded"
     process.send_signal(how)
     if how != signal.SIGKILL:
         process.send_signal(signal.SIGCONT)
@@ -96,15 +101,17 @@ def test_killed_and_interrupted_compiles_resume_to_the_same_bytes(dither, tmp_pa
     path = save_design(design, tmp_path / "bar.json")
     out = tmp_path / "job" / "out"
     out.parent.mkdir()
-    for step, (count, how, resume) in enumerate([(1, signal.SIGKILL, False), (3, signal.SIGINT, True),
-                                                 (5, signal.SIGKILL, True)]):
-        result = interrupt_after(command(path, out, dither, resume), out, count, how)
+    total = 0
+    for step, (more, how, resume) in enumerate([(1, signal.SIGKILL, False), (2, signal.SIGINT, True),
+                                                (1, signal.SIGKILL, True)]):
+        result = interrupt_after(command(path, out, dither, resume), out, more, how)
+        total += more
         if how == signal.SIGINT:
             assert result.returncode == 130 and "--resume" in result.stderr, result.stderr[-2000:]
         else:
             assert result.returncode == -signal.SIGKILL
         nothing_looks_complete(out)
-        assert len(records(out)) >= count, step
+        assert len(records(out)) >= total, step
     kept = records(out)
     finished = subprocess.run(command(path, out, dither, resume=True), capture_output=True, text=True, timeout=300)
     assert finished.returncode == 0, finished.stderr[-2000:]
