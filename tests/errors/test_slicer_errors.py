@@ -43,7 +43,7 @@ def test_output_must_be_a_3mf_file(tmp_path):
 
 def test_existing_output_is_not_replaced(tmp_path):
     (tmp_path / "part.3mf").write_text("mine")
-    with pytest.raises(OutputError, match="exists and is not a folder"):
+    with pytest.raises(OutputError, match="existing file that wfab did not write"):
         compile_bar(tmp_path)
     assert (tmp_path / "part.3mf").read_text() == "mine"
 
