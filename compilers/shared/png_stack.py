@@ -23,8 +23,10 @@ preparation, so slices are encoded by a thread pool while the caller computes it
 
 from __future__ import annotations
 
+import functools
 import os
 import struct
+import sys
 import threading
 import time
 import zlib
@@ -98,16 +100,32 @@ def palette_lut(palette_rgba: np.ndarray) -> np.ndarray:
 def filtered_rows(labels: np.ndarray, lut: np.ndarray) -> np.ndarray:
     """PNG scanlines of a layer: flipped rows, RGBA by lookup, each row Sub-filtered.
 
+    The lookup goes two pixels at a time (a 65536-entry table of pixel pairs: half the gathers).
+
     Returns:
         ``(ny, 1 + 4 nx) uint8``; column 0 is the filter type byte.
     """
     height, width = labels.shape
-    raw = lut[labels[::-1]].view(np.uint8).reshape(height, 4 * width)
+    if sys.byteorder == "little":
+        pairs = np.empty((height, width + (width & 1)), np.uint8)
+        pairs[:, :width] = labels[::-1]
+        pairs[:, width:] = 0
+        raw = _pair_lut(lut.tobytes())[pairs.view(np.uint16)].view(np.uint8).reshape(height, -1)[:, :4 * width]
+    else:
+        raw = lut[labels[::-1]].view(np.uint8).reshape(height, 4 * width)
     rows = np.empty((height, 4 * width + 1), dtype=np.uint8)
     rows[:, 0] = _FILTER_SUB
     rows[:, 1:5] = raw[:, :4]
     np.subtract(raw[:, 4:], raw[:, :-4], out=rows[:, 5:])
     return rows
+
+
+@functools.lru_cache(maxsize=8)
+def _pair_lut(lut_bytes: bytes) -> np.ndarray:
+    """Label pair (first + 256 * second, as read through a little-endian uint16 view) -> two RGBA pixels."""
+    lut = np.frombuffer(lut_bytes, np.uint32).astype(np.uint64)
+    index = np.arange(65536)
+    return lut[index & 255] | (lut[index >> 8] << np.uint64(32))
 
 
 def png_from_stream(width: int, height: int, zlib_stream: bytes) -> bytes:

@@ -52,3 +52,12 @@ def test_many_slabs_through_few_slots_give_the_host_files(tmp_path):
     files = sorted(p.name for p in (tmp_path / "host").glob("*.png"))
     assert len(files) >= 20
     assert all((tmp_path / "host" / f).read_bytes() == (tmp_path / "device" / f).read_bytes() for f in files)
+
+
+def test_filtered_rows_by_pixel_pairs_equal_single_pixel_lookup():
+    lut = palette_lut(np.random.default_rng(3).integers(0, 256, (7, 4)).astype(np.uint8))
+    for shape in [(1, 1), (3, 8), (5, 7), (4, 2363)]:
+        labels = np.random.default_rng(4).integers(0, 7, shape).astype(np.uint8)
+        raw = lut[labels[::-1]].view(np.uint8).reshape(shape[0], 4 * shape[1])
+        expected = np.concatenate([np.ones((shape[0], 1), np.uint8), raw[:, :4], raw[:, 4:] - raw[:, :-4]], 1)
+        np.testing.assert_array_equal(filtered_rows(labels, lut), expected)
