@@ -179,7 +179,11 @@ def _cmd_compile(args) -> int:
     for note in [manifest.data.get("summary"), *manifest.data.get("notes", [])]:
         if note:
             print(note)
-    compiled = (manifest.data.get("timings") or {}).get("total_wall_s")
+    timings = manifest.data.get("timings") or {}
+    if timings.get("resumed_tasks"):
+        print(f"continued an interrupted compile: {timings['resumed_tasks']} of {timings['local_tasks']} z-ranges "
+              "were already done")
+    compiled = timings.get("total_wall_s")
     inner = f" (of which the compile {compiled:.1f} s, the rest loading and resolving)" if compiled else ""
     print(f"wrote {len(manifest.files)} file(s) to {manifest.out} in {time.perf_counter() - started:.1f} s wall{inner}")
     return 0

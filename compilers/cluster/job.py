@@ -234,12 +234,14 @@ class ClusterJob:
         encode = sum(float(r["encode_thread_s"]) for r in records)
         return files, StackSummary(counts, first, encode, sum(float(r["write_thread_s"]) for r in records))
 
+    _place = staticmethod(os.replace)  # how a slice goes from the job's folder into the output's
+
     def _move(self, first: int, last: int, final: Path) -> list[Path]:
         """Layers ``first..last`` moved into ``final`` as slices ``0..last - first``."""
         prefix, files = self.job.options.prefix, []
         for layer in range(first, last + 1):
             target = final / slice_name(prefix, layer - first)
-            os.replace(self.staging / slice_name(prefix, layer), target)
+            self._place(self.staging / slice_name(prefix, layer), target)
             files.append(target)
         return files
 

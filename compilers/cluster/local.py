@@ -7,10 +7,12 @@ that is stopped leaves what it finished where ``wfab compile ... --resume`` can 
   design, options, target and output) holds each finished z-range's slices, named by layer, and its record
   (:mod:`wfab.compilers.cluster.records`): label counts, slice sizes, fidelity partial sums and, for error
   diffusion and the colour top view, the state the next z-range continues from. The output itself appears
-  only when every range is done, by renaming a second staged folder (:func:`~wfab.compilers.staging
-  .staged_output`), so nothing at ``out`` ever looks complete before it is.
-- Z-ranges are whole slabs of the single-process schedule (``RANGE_SLABS`` slabs each), so a range's slab
-  launches are those of one long run and the slice writer keeps its pipeline full within a range.
+  only when every range is done: the slices are hard-linked into a second staged folder
+  (:func:`~wfab.compilers.staging.staged_output`, renamed to ``out`` at the end), so nothing at ``out`` ever
+  looks complete before it is, and a stop while the output is assembled loses no finished range.
+- Z-ranges are whole slabs of the single-process schedule (``RANGE_SLABS`` slabs each). Each stretch of
+  unfinished ranges runs as one stream of slabs (the slab pool and the PNG threads never restart between
+  ranges, so a plain compile keeps its speed), and a range is recorded as soon as its slices are on disk.
 - ``--resume`` keeps the finished ranges whose slices are in place (for error diffusion the leading run whose
   carried state is on disk) and computes the rest; the result equals an uninterrupted compile byte for byte
   (every slice, and ``manifest.json`` but its timings).
@@ -22,7 +24,9 @@ that is stopped leaves what it finished where ``wfab compile ... --resume`` can 
 
 from __future__ import annotations
 
+import errno
 import logging
+import os
 import shutil
 import time
 from collections.abc import Iterator
@@ -89,6 +93,17 @@ def file_system_errors(staging: Path) -> Iterator[None]:
                           "keep the output folder in place and room on its disk, then run again") from error
 
 
+def link_or_move(source: Path, target: Path) -> None:
+    """A hard link of ``source`` at ``target`` (``source`` stays, so a stop while the output is assembled loses no
+    finished range), or a move where the file system has no hard links."""
+    try:
+        os.link(source, target)
+    except OSError as error:
+        if error.errno not in (errno.EPERM, errno.EOPNOTSUPP, errno.EXDEV, errno.EMLINK):
+            raise
+        os.replace(source, target)
+
+
 def staging_folder(out: Path, key: str) -> Path:
     """The staging folder of the local job ``key`` writing ``out``."""
     return out.parent / f".{out.name}.partial-local-{key}"
@@ -105,6 +120,8 @@ class LocalJob(ClusterJob):
         resume: Continue from the records of an interrupted compile of the same job, and keep this one's
             records if it is interrupted.
     """
+
+    _place = staticmethod(link_or_move)
 
     def __init__(self, plan, out: Path, progress: Progress, force: bool = False, resume: bool = False):
         super().__init__(plan, out, None, progress, force, resume)

@@ -155,6 +155,25 @@ def test_a_plain_compile_removes_a_stale_job_and_says_so(tmp_path, caplog):
     assert sorted(os.listdir(tmp_path)) == ["out"]
 
 
+def test_a_stop_while_the_output_is_assembled_loses_no_range(tmp_path, monkeypatch):
+    from wfab.compilers.inkjet import compiler
+
+    design, out = graded_bar(4.0, 2.0), tmp_path / "out"
+
+    def ctrl_c(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as patched:  # Ctrl-C while the archive is written: the slices are in place by then
+        patched.setattr(compiler, "write_gcvf", ctrl_c)
+        with pytest.raises(CompileCancelled):
+            wf.compile(design, target="inkjet", out=out, resume=True, **OPTIONS)
+    nothing_looks_complete(out)
+    manifest = wf.compile(design, target="inkjet", out=out, resume=True, **OPTIONS)
+    assert manifest.data["timings"]["resumed_tasks"] == manifest.data["timings"]["local_tasks"] == 8
+    wf.compile(design, target="inkjet", out=tmp_path / "reference", **OPTIONS)
+    assert_same_output(out, tmp_path / "reference")
+
+
 def test_ranges_are_whole_slabs_and_resume_needs_inkjet(tmp_path):
     from wfab.compilers.base import get_compiler
 
