@@ -4,7 +4,8 @@
 ``--intent fractions`` authors an Agilus30 -> Vero gradient directly. Per dither it prints the job's budget:
 wall and process CPU seconds, samples/s, bytes written, peak RSS and the load average before and after,
 then the stages (``*_thread_s`` summed over threads, ``*_s`` wall) and the fidelity per material.
-``--cli`` runs each job as ``wfab compile`` in a fresh process (start-up and kernel load included).
+``--cli`` runs each job as ``wfab compile`` in a fresh process (start-up and kernel load included);
+``--direct`` runs the inkjet compiler's single-process pipeline without the resumable z-range records.
 Usage: python bench/bench_inkjet.py [--dither stochastic,blue-noise,error-diffusion] [--device cpu|cuda]
        [--size 100,30,10] [--shape box|ellipsoid] [--intent shore|fractions] [--cli] [--repeat N]
 The thin-slab fidelity case: --size 100,30,1 --dither error-diffusion.
@@ -47,8 +48,18 @@ def gradient_body(size, shape: str = "box"):
 
 
 def compile_in_process(args, design, dither: str, out: Path) -> dict:
-    return wf.compile(design, "inkjet", out, dither=dither, device=args.device, fidelity=not args.no_fidelity,
-                      gcvf=False, force=True).to_dict()
+    options = {"dither": dither, "device": args.device, "fidelity": not args.no_fidelity, "gcvf": False}
+    if not args.direct:
+        return wf.compile(design, "inkjet", out, force=True, **options).to_dict()
+    from wfab.compilers.base import get_compiler
+    from wfab.compilers.staging import check_output_target, replacing_allowed
+
+    compiler = get_compiler("inkjet")
+    opts = compiler.make_options(**options)
+    out = check_output_target(out, True)
+    plan = compiler.plan(compiler.resolve(design, opts, None), opts, out=out)
+    with replacing_allowed(out):
+        return compiler.run(plan, out).to_dict()
 
 
 def compile_with_cli(args, dither: str, out: Path) -> dict:
@@ -64,7 +75,7 @@ def compile_with_cli(args, dither: str, out: Path) -> dict:
 
 def report(dither: str, args, manifest: dict, run: Run, out: Path) -> None:
     voxels = manifest["voxels"]["grid"]
-    mode = "cli" if args.cli else "in-process"
+    mode = "cli" if args.cli else "direct" if args.direct else "in-process"
     print(f"{dither:16s} {args.intent:9s} {mode:10s} device {args.device}  {voxels:.3e} voxels  "
           + run.summary(voxels, folder_bytes(out)))
     print("   stages:", stage_table(manifest["timings"]))
@@ -87,6 +98,8 @@ def parse() -> argparse.Namespace:
                         help="Shore hardness translated in the kernel (the calibration bar), or fractions authored")
     parser.add_argument("--cli", action="store_true", help="run `wfab compile` in a fresh process per job")
     parser.add_argument("--repeat", type=int, default=1)
+    parser.add_argument("--direct", action="store_true",
+                        help="run the inkjet compiler's single-process pipeline (no resumable z-range records)")
     return parser.parse_args()
 
 
