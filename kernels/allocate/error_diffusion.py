@@ -189,13 +189,12 @@ def choose_material(fractions: wp.array4d(dtype=wp.float32), incoming: wp.array3
     return best
 
 
-@wp.kernel(enable_backward=False)
-def push_down(inside: wp.array3d(dtype=wp.uint8), layer: wp.array(dtype=wp.int32), down: wp.array3d(dtype=wp.int32),
-              incoming: wp.array3d(dtype=wp.int32), carry: wp.array2d(dtype=wp.int32),
-              depth: wp.array2d(dtype=wp.uint8)):
+@wp.func(inline=True)
+def push_down_voxel(inside: wp.array3d(dtype=wp.uint8), layer: wp.array(dtype=wp.int32),
+                    down: wp.array3d(dtype=wp.int32), incoming: wp.array3d(dtype=wp.int32),
+                    carry: wp.array2d(dtype=wp.int32), depth: wp.array2d(dtype=wp.uint8), y: int, x: int):
     """The previous layer's voxel (x, y) splits its downward error over its inside targets in the slab layer
     ``layer[0]`` (centre 4, sides 1; none inside: the row carry); also updates the depth of (x, y) to it."""
-    y, x = wp.tid()
     lz = layer[0]
     k = down.shape[2]
     centre = inside_grid(inside, lz, x, y)
@@ -227,6 +226,25 @@ def push_down(inside: wp.array3d(dtype=wp.uint8), layer: wp.array(dtype=wp.int32
                 sent = give(incoming, y - 1, x, m, amount, sent, 1, reciprocal, int(left == 0))
             if north == 1:
                 sent = give(incoming, y + 1, x, m, amount, sent, 1, reciprocal, 1)
+
+
+@wp.kernel(enable_backward=False)
+def push_down(inside: wp.array3d(dtype=wp.uint8), layer: wp.array(dtype=wp.int32), down: wp.array3d(dtype=wp.int32),
+              incoming: wp.array3d(dtype=wp.int32), carry: wp.array2d(dtype=wp.int32),
+              depth: wp.array2d(dtype=wp.uint8)):
+    """:func:`push_down_voxel` with one thread per voxel (CUDA)."""
+    y, x = wp.tid()
+    push_down_voxel(inside, layer, down, incoming, carry, depth, y, x)
+
+
+@wp.kernel(enable_backward=False)
+def push_down_rows(inside: wp.array3d(dtype=wp.uint8), layer: wp.array(dtype=wp.int32),
+                   down: wp.array3d(dtype=wp.int32), incoming: wp.array3d(dtype=wp.int32),
+                   carry: wp.array2d(dtype=wp.int32), depth: wp.array2d(dtype=wp.uint8)):
+    """:func:`push_down_voxel` with one thread per row (the CPU, where a thread costs about a voxel's work)."""
+    y = wp.tid()
+    for x in range(inside.shape[2]):
+        push_down_voxel(inside, layer, down, incoming, carry, depth, y, x)
 
 
 @wp.kernel(enable_backward=False)
@@ -446,8 +464,11 @@ class ErrorDiffusionAllocator(Allocator):
         _, ny, nx = slab.shape
         device, record = self.device, self._layer_record
         self._incoming.zero_()
-        wp.launch(push_down, dim=(ny, nx), device=device,
-                  inputs=[slab.inside, record, self._down, self._incoming, self._carry, self._depth])
+        down_inputs = [slab.inside, record, self._down, self._incoming, self._carry, self._depth]
+        if device.is_cuda:
+            wp.launch(push_down, dim=(ny, nx), device=device, inputs=down_inputs)
+        else:
+            wp.launch(push_down_rows, dim=ny, device=device, inputs=down_inputs)
         wp.launch(count_inside_rows, dim=ny, device=device, inputs=[slab.inside, record, self._rows])
         wp.launch(move_carries, dim=1, device=device, inputs=[self._rows, self._carry])
         wp.launch(spread_carries, dim=ny, device=device,
