@@ -9,7 +9,9 @@ from __future__ import annotations
 import argparse
 import logging
 import re
+import signal
 import sys
+import threading
 import time
 import warnings
 from contextlib import contextmanager
@@ -172,8 +174,10 @@ def _cmd_compile(args) -> int:
 
     design = load_design(args.design)
     started = time.perf_counter()
-    with _cluster(args) as client, ProgressDisplay(enabled=not args.quiet) as progress:
+    with _cluster(args) as client, ProgressDisplay(enabled=not args.quiet) as display, \
+            _ctrl_c_not_lost(display) as checked:
         workflow = args.workflow or design_workflow(args.design)
+        progress = display if client is not None else checked  # Dask reports from its own thread
         manifest = compile_design(design, args.target, args.out, progress=progress, workflow=workflow,
                                   force=args.force, client=client, resume=args.resume, **target_options(args))
     for note in [manifest.data.get("summary"), *manifest.data.get("notes", [])]:
@@ -187,6 +191,31 @@ def _cmd_compile(args) -> int:
     inner = f" (of which the compile {compiled:.1f} s, the rest loading and resolving)" if compiled else ""
     print(f"wrote {len(manifest.files)} file(s) to {manifest.out} in {time.perf_counter() - started:.1f} s wall{inner}")
     return 0
+
+
+@contextmanager
+def _ctrl_c_not_lost(progress):
+    """``progress`` that raises ``KeyboardInterrupt`` once Ctrl-C was pressed: Python drops a Ctrl-C that lands
+    inside a finalizer ("Exception ignored in ... __del__"), and the compile must stop all the same."""
+    pressed = []
+
+    def on_sigint(signum, frame) -> None:
+        pressed.append(signum)
+        signal.default_int_handler(signum, frame)
+
+    def checked(stage: str, fraction: float) -> None:
+        if pressed:
+            raise KeyboardInterrupt
+        progress(stage, fraction)
+
+    if threading.current_thread() is not threading.main_thread():  # only the main thread may set handlers
+        yield progress
+        return
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    try:
+        yield checked
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 @contextmanager

@@ -25,6 +25,7 @@ that is stopped leaves what it finished where ``wfab compile ... --resume`` can 
 from __future__ import annotations
 
 import errno
+import fcntl
 import logging
 import os
 import shutil
@@ -104,6 +105,23 @@ def link_or_move(source: Path, target: Path) -> None:
         os.replace(source, target)
 
 
+def hold_folder(folder: Path) -> int | None:
+    """An open descriptor of ``folder`` holding an exclusive lock on it (released when closed or when the
+    process dies), or ``None`` when another process holds it. Where locks are unsupported, a descriptor
+    without one."""
+    descriptor = os.open(folder, os.O_RDONLY)
+    try:
+        fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(descriptor)
+        return None
+    except OSError as error:
+        if error.errno not in (errno.ENOLCK, errno.EOPNOTSUPP, errno.EINVAL):
+            os.close(descriptor)
+            raise
+    return descriptor
+
+
 def staging_folder(out: Path, key: str) -> Path:
     """The staging folder of the local job ``key`` writing ``out``."""
     return out.parent / f".{out.name}.partial-local-{key}"
@@ -126,7 +144,7 @@ class LocalJob(ClusterJob):
     def __init__(self, plan, out: Path, progress: Progress, force: bool = False, resume: bool = False):
         super().__init__(plan, out, None, progress, force, resume)
         self.ranges = local_ranges(plan)
-        self.resumed = 0
+        self.resumed, self._held = 0, None
 
     def _job_spec(self) -> JobSpec:
         """The job's key and staging folder (no JSON document: nothing leaves this process)."""
@@ -145,7 +163,7 @@ class LocalJob(ClusterJob):
         try:
             return super().execute()
         except BaseException as error:
-            if self.resume:
+            if self.resume or self._held is None:  # unheld: the folder is another live compile's
                 raise
             shutil.rmtree(self.staging, ignore_errors=True)
             if isinstance(error, KeyboardInterrupt):
@@ -153,14 +171,31 @@ class LocalJob(ClusterJob):
                                        "run it again (with --resume from the start, a Ctrl-C keeps the "
                                        "finished layers for the next --resume)") from error
             raise
+        finally:
+            if self._held is not None:
+                os.close(self._held)
+                self._held = None
 
     def _prepare_staging(self) -> dict[int, dict]:
-        if self.staging.exists() and not self.resume:
-            _LOG.warning("wfab: removed the unfinished work of an interrupted compile of the same job (%s); "
-                         "pass --resume to continue such a compile instead", self.staging.name)
+        """The job's folder, held by this process for the whole compile (a live compile of the same job is an
+        error, never removed as stale), with the records of the finished ranges when resuming."""
+        if self.staging.exists():
+            stale = self._hold()
+            if not self.resume:
+                _LOG.warning("wfab: removed the unfinished work of an interrupted compile of the same job (%s); "
+                             "pass --resume to continue such a compile instead", self.staging.name)
+            os.close(stale)
         done = super()._prepare_staging()
+        self._held = self._hold()
         self.resumed = len(done)
         return done
+
+    def _hold(self) -> int:
+        descriptor = hold_folder(self.staging)
+        if descriptor is None:
+            raise OutputError("another compile of the same job is writing this output now", str(self.staging),
+                              "wait for it to finish or stop it, then run again")
+        return descriptor
 
     def _run_tasks(self, done: dict[int, dict]) -> list[dict]:
         """Run each stretch of unfinished z-ranges as one stream of slabs (where layers carry state, the one

@@ -22,7 +22,7 @@ import wfab as wf
 from wfab.compilers.cluster.local import local_ranges
 from wfab.compilers.cluster.records import finished_records
 from wfab.design_io import save_design
-from wfab.errors import CompileCancelled, PlanError
+from wfab.errors import CompileCancelled, OutputError, PlanError
 
 PITCH = (25.4 / 600, 25.4 / 300, 0.027)
 LAYERS = 256  # slab_layers=8 and four slabs a range: 8 z-ranges
@@ -153,6 +153,29 @@ def test_a_plain_compile_removes_a_stale_job_and_says_so(tmp_path, caplog):
     assert [r.getMessage() for r in caplog.records if "interrupted compile of the same job" in r.getMessage()]
     assert manifest.data["timings"]["resumed_tasks"] == 0
     assert sorted(os.listdir(tmp_path)) == ["out"]
+
+
+def test_a_live_compile_of_the_same_job_is_never_taken_for_stale(tmp_path):
+    design = graded_bar(*SIZES["error-diffusion"])
+    path, out = save_design(design, tmp_path / "bar.json"), tmp_path / "job" / "out"
+    out.parent.mkdir()
+    process = subprocess.Popen(command(path, out, "error-diffusion", resume=True), stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 300
+        while process.poll() is None and recorded(out) < 1 and time.monotonic() < deadline:
+            time.sleep(0.005)
+        process.send_signal(signal.SIGSTOP)  # alive, holding its folder
+        assert process.poll() is None and recorded(out) >= 1
+        for resume in (False, True):
+            with pytest.raises(OutputError, match="another compile of the same job"):
+                wf.compile(design, target="inkjet", out=out, dither="error-diffusion", resume=resume, **OPTIONS)
+        assert len(records(out)) >= 1  # its work is untouched
+    finally:
+        process.kill()
+        process.wait()
+    manifest = wf.compile(design, target="inkjet", out=out, dither="error-diffusion", resume=True, **OPTIONS)
+    assert manifest.data["timings"]["resumed_tasks"] >= 1
 
 
 def test_a_stop_while_the_output_is_assembled_loses_no_range(tmp_path, monkeypatch):
