@@ -181,15 +181,16 @@ def current_umask() -> int:
 
 
 @contextmanager
-def staged_output(out: str | Path, force: bool | None = None, create_parent: bool = True) -> Iterator[Path]:
+def staged_output(out: str | Path, force: bool | None = None, inside: Path | None = None) -> Iterator[Path]:
     """Work in a temporary sibling of ``out`` and rename it to ``out`` at the end.
 
     Args:
         out: The output folder.
         force: Allow replacing a previous wfab output; ``None`` allows it only inside
             :func:`replacing_allowed` for ``out`` (how ``wf.compile(..., force=True)`` passes it on).
-        create_parent: Create ``out``'s missing parent; ``False`` where the caller's own work lies there
-            already, so a parent that vanished mid-compile is an error, not silently made again.
+        inside: Make the working folder in this existing folder (the caller's own, on ``out``'s file system)
+            instead of beside ``out``, so one a killed process leaves behind goes with the caller's; ``out``'s
+            parent is then never created (a parent that vanished mid-compile is an error, not made again).
 
     Raises:
         OutputError: ``out`` may not be replaced (see :func:`check_output_target`), its place cannot be
@@ -199,7 +200,7 @@ def staged_output(out: str | Path, force: bool | None = None, create_parent: boo
     if force is None:
         force = replace_allowed(out)
     out = check_output_target(out, force)
-    partial = _make_partial(out, create_parent)
+    partial = _make_partial(out, inside)
     try:
         yield partial
     except KeyboardInterrupt as interrupt:
@@ -214,11 +215,11 @@ def staged_output(out: str | Path, force: bool | None = None, create_parent: boo
     _replace(partial, out, force)
 
 
-def _make_partial(out: Path, create_parent: bool = True) -> Path:
+def _make_partial(out: Path, inside: Path | None = None) -> Path:
     try:
-        if create_parent:
+        if inside is None:
             out.parent.mkdir(exist_ok=True)
-        partial = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+        partial = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=inside or out.parent))
         partial.chmod(0o777 & ~current_umask())
         return partial
     except OSError as error:

@@ -5,7 +5,8 @@
 design as its JSON document (sampled data scattered once per job, by content hash), compiles the design's
 kernel on its worker and writes its slices into the output's staging folder; the client merges the tasks'
 partial sums into the manifest a single process writes, byte for byte (timings aside). Needs the optional
-extra ``wfab[cluster]``.
+extra ``wfab[cluster]``. :mod:`.local` runs the same z-range tasks in this process, without Dask: every plain
+inkjet compile, so ``--resume`` continues an interrupted one.
 """
 
 from __future__ import annotations

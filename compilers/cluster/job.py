@@ -204,7 +204,7 @@ class ClusterJob:
         self.progress("encode", 0.0)
         voxels = VoxelRun(self.plan, None, self.progress, TILE)
         voxels.absorb([record["partial"] for record in records], records[-1].get("carry"))
-        with staged_output(self.out, self.force, create_parent=False) as final:  # the job's folder is there
+        with staged_output(self.out, self.force, inside=self.staging) as final:  # removed with the job's
             files, stack = self._arrange_slices(records, final)
             manifest = _MergedInkjetRun(self.plan, self.out, voxels)._manifest(final, files, stack, started)
             manifest.data["timings"].update(self._task_timings(records))
