@@ -41,7 +41,9 @@ def test_wheel_installs_and_imports(tmp_path):
     names = zipfile.ZipFile(wheel).namelist()
     assert "wfab/kernels/sdf_library.py" in names and "wfab/compilers/base.py" in names
     assert not any(n.startswith(("kernels/", "compilers/", "viewer/")) for n in names)
-    assert any(n.endswith("inkjet/data/materials.json") for n in names)
+    for data in ("compilers/shared/data/materials.json", "compilers/inkjet/data/printer_j750.json",
+                 "compilers/mex/data/generic_marlin.json", "compilers/slicer/data/profile_mk3s.ini"):
+        assert f"wfab/{data}" in names, data
     venv = tmp_path / "venv"
     python = fresh_venv(venv)
     installed = subprocess.run([str(python), "-m", "pip", "install", "--no-deps", "--no-index", "-q", str(wheel)],
@@ -54,3 +56,7 @@ def test_wheel_installs_and_imports(tmp_path):
     assert all(str(venv) in line for line in result.stdout.split()), result.stdout
     console = subprocess.run([str(venv / "bin" / "wfab"), "--help"], capture_output=True, text=True, cwd=tmp_path)
     assert console.returncode == 0 and "compile" in console.stdout
+    targets = subprocess.run([str(venv / "bin" / "wfab"), "targets"], capture_output=True, text=True, cwd=tmp_path)
+    assert targets.returncode == 0, targets.stderr
+    for name in ("inkjet", "raster", "mex", "prusaslicer", "orcaslicer"):
+        assert f"{name}:" in targets.stdout, targets.stdout
