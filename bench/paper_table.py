@@ -3,10 +3,10 @@
 Each row builds its example at the paper's bounding box (``stand_in(1.0)`` / ``plate(1.0)`` / the insole) and
 compiles it in a fresh process, so peak RSS is the row's own (``os.wait4``); a coarse compile of the same
 design first generates and loads its kernels, so the timed wall is the export alone, as in the paper.
-``--fraction F`` (default 1) keeps the runs short: inkjet rows compile the central F of the object's height at
-the printer's full pitch (the whole x-y footprint, F times the samples), slicer rows sample a grid F^(1/3)
-times coarser, and the extrusion row (already small) runs whole. "full est." is our wall time scaled to the
-paper's sample count. The paper's figures are single runs on an Apple M5 MacBook Pro, 10 CPU threads.
+``--fraction F`` (default 1; raised per row to reach ``--min-samples``) keeps the runs short: inkjet rows
+compile the central F of the object's height at the printer's full pitch (the whole x-y footprint, F times the
+samples), slicer rows sample a grid F^(1/3) times coarser, and the extrusion row (already small) runs whole.
+"full est." is our wall time scaled to the paper's sample count. The paper's figures are single runs on an Apple M5 MacBook Pro, 10 CPU threads.
 
 The mountain rows add the inkjet compiler's colour fidelity report (manifest ``color_fidelity``): mean ΔE00
 after a σ = 12 px Gaussian blur in CIELAB, and the excess texture, both over the simulated slices (the
@@ -144,9 +144,16 @@ def run_row(row: Row, fraction: float, device: str, out: Path) -> dict:
             "delta_e00": color.get("delta_e00_mean"), "texture": color.get("excess_texture")}
 
 
+def row_fraction(row: Row, fraction: float, min_samples: float) -> float:
+    """``fraction``, raised so the row compiles at least ``min_samples`` (1 for rows run whole)."""
+    if row.kind == "whole":
+        return 1.0
+    return min(1.0, max(fraction, min_samples / row.samples))
+
+
 def measure(row: Row, fraction: float, device: str, out: Path) -> dict:
     """Run one row in a fresh process; its JSON result plus the child's own peak RSS."""
-    command = [sys.executable, __file__, "--child", row.key, "--fraction", str(fraction), "--device", device,
+    command = [sys.executable, __file__, "--child", row.key, "--fraction", repr(fraction), "--device", device,
                "--out", str(out)]
     child = subprocess.Popen(command, stdout=subprocess.PIPE, text=True, cwd=ROOT)
     text = child.stdout.read()
@@ -175,27 +182,29 @@ def table_line(row: Row, result: dict, fraction: float, device: str) -> str:
     paper_rate = row.samples / (row.minutes * 60) / 1e6
     paper = f"| {row.label} | {row.compiler} | {box} | {row.samples:.3g} | {row.minutes:.1f} | {paper_rate:.2f} |"
     if "error" in result:
-        return paper + f" {device} | {result['error']} | | | | | |"
+        return paper + f" {device} | {fraction:.3g} | {result['error']} | | | | | |"
     rate = result["samples"] / result["wall_s"] / 1e6
     color = ""
-    if result.get("delta_e00") is not None:
+    if row.key.startswith("mountain") and result.get("delta_e00") is not None:
         color = f"{result['delta_e00']:.2f} / {result['texture']:.2f}"
     if row.paper_color:
         color += f" (paper {row.paper_color[0]:.2f} / {row.paper_color[1]:.2f})"
     full_minutes = result["wall_s"] * row.samples / result["samples"] / 60
-    return (paper + f" {device} | {result['samples']:.3g} | {result['wall_s']:.1f} s | {full_minutes:.1f} | "
-            f"{rate:.2f} | {result['peak_rss_mib']:.0f} | {color} |")
+    return (paper + f" {device} | {fraction:.3g} | {result['samples']:.3g} | {result['wall_s']:.1f} s | "
+            f"{full_minutes:.1f} | {rate:.2f} | {result['peak_rss_mib']:.0f} | {color} |")
 
 
 HEADER = ("| Example | Compiler | Box (mm) | Samples | Export (min) | M samples/s | device | our samples | our wall"
           " | full est. (min) | our M samples/s | peak RSS (MiB) | ΔE00 / texture |\n"
-          "|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
 
 
 def parse() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--rows", default="", help="comma-separated row keys: " + ", ".join(r.key for r in ROWS))
     parser.add_argument("--fraction", type=float, default=1.0, help="fraction of each row's samples (0 < F <= 1)")
+    parser.add_argument("--min-samples", type=float, default=2e7,
+                        help="raise a row's fraction to reach this many samples (fixed costs dominate below)")
     parser.add_argument("--device", default="", help="cpu, cuda or both (default: cpu, and cuda when present)")
     parser.add_argument("--out", default="/tmp/wfab-paper-table", help="scratch folder for the outputs")
     parser.add_argument("--keep", action="store_true", help="keep the outputs")
@@ -221,8 +230,8 @@ def main() -> None:
     print(HEADER)
     for device in devices(args.device):
         for row in rows:
-            print(table_line(row, measure(row, args.fraction, device, out / device), args.fraction, device),
-                  flush=True)
+            fraction = row_fraction(row, args.fraction, args.min_samples)
+            print(table_line(row, measure(row, fraction, device, out / device), fraction, device), flush=True)
     if not args.keep:
         shutil.rmtree(out, ignore_errors=True)
 
