@@ -4,9 +4,10 @@ Each row builds its example at the paper's bounding box (``stand_in(1.0)`` / ``p
 compiles it in a fresh process, so peak RSS is the row's own (``os.wait4``); a coarse compile of the same
 design first generates and loads its kernels, so the timed wall is the export alone, as in the paper.
 ``--fraction F`` (default 1; raised per row to reach ``--min-samples``) keeps the runs short: inkjet rows
-compile the central F of the object's height at the printer's full pitch (the whole x-y footprint, F times the
-samples), slicer rows sample a grid F^(1/3) times coarser, and the extrusion row (already small) runs whole.
-"full est." is our wall time scaled to the paper's sample count. The paper's figures are single runs on an Apple M5 MacBook Pro, 10 CPU threads.
+compile the central F of the object's height at the printer's full pitch (the whole x-y footprint, F times
+the samples), slicer rows sample a grid F^(1/3) times coarser, and the extrusion row (already small) runs
+whole. "full est." is our wall time scaled to the paper's sample count. The paper's figures are single runs
+on an Apple M5 MacBook Pro with 10 CPU threads.
 
 The mountain rows add the inkjet compiler's colour fidelity report (manifest ``color_fidelity``): mean ΔE00
 after a σ = 12 px Gaussian blur in CIELAB, and the excess texture, both over the simulated slices (the
