@@ -195,8 +195,8 @@ def table_line(row: Row, result: dict, fraction: float, device: str) -> str:
             f"{full_minutes:.1f} | {rate:.2f} | {result['peak_rss_mib']:.0f} | {color} |")
 
 
-HEADER = ("| Example | Compiler | Box (mm) | Samples | Export (min) | M samples/s | device | our samples | our wall"
-          " | full est. (min) | our M samples/s | peak RSS (MiB) | ΔE00 / texture |\n"
+HEADER = ("| Example | Compiler | Box (mm) | Samples | Export (min) | M samples/s | device | fraction | our samples"
+          " | our wall | full est. (min) | our M samples/s | peak RSS (MiB) | ΔE00 / texture |\n"
           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
 
 

@@ -16,8 +16,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 IMAGES = ROOT / "docs" / "images"
 PREFERRED = ("color_rgba", "color_rgb", "shore_hardness", "volume_fractions", "radiodensity")
-SECTIONS = {"01_sphere", "10_calibration_bar", "22_mesh_graded"}  # graded interiors worth cutting open
-CAMERA = {"15_mountain_colour": "top"}  # a picture plate: seen from above
+SECTIONS = {"01_sphere", "10_calibration_bar", "22_mesh_graded", "28_brain_ct", "30_feet_ct_color",
+            "31_feet_ct_mechanics"}  # graded interiors worth cutting open
+CAMERA = {"15_mountain_colour": "top", "32_mountain_inkjet": "top",  # picture plates: seen from above
+          "04_conflict_rows": "top"}  # the grid of resolver rows, read from above like the paper's figure
 
 
 def pick_attribute(example: Path) -> str | None:
