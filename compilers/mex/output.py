@@ -22,6 +22,11 @@ def staged_file(out: Path) -> Iterator[Path]:
         CompileCancelled: The block was interrupted with Ctrl-C.
     """
     out = check_output_target(out, replace_allowed(out))  # an existing file: ours, and --force given
+    try:
+        out.parent.mkdir(exist_ok=True)  # only the parent: check_output_target refused a missing grandparent
+    except OSError as error:
+        raise OutputError(f"cannot create the output's folder: {error.strerror or error}", str(out.parent),
+                          "choose a folder you can write to") from error
     partial = out.with_name(f".{out.name}.partial-{secrets.token_hex(4)}")
     try:
         yield partial
