@@ -3,13 +3,14 @@
 Each row builds its example at the paper's bounding box (``stand_in(1.0)`` / ``plate(1.0)`` / the insole) and
 compiles it in a fresh process, so peak RSS is the row's own (``os.wait4``); a coarse compile of the same
 design first generates and loads its kernels, so the timed wall is the export alone, as in the paper.
-``--fraction F`` (default 1; raised per row to reach ``--min-samples``) keeps the runs short: inkjet rows
+``--fraction F`` (default 1; raised per inkjet row to reach ``--min-samples``) keeps the runs short: inkjet rows
 compile the central F of the object's height at the printer's full pitch (the whole x-y footprint, F times
 the samples), slicer rows sample a grid F^(1/3) times coarser, and the extrusion row (already small) runs
 whole. "full est." is our wall time scaled to the paper's sample count. The paper's figures are single runs
 on an Apple M5 MacBook Pro with 10 CPU threads.
 
-The mountain rows add the inkjet compiler's colour fidelity report (manifest ``color_fidelity``): mean ΔE00
+The paper's exports write no fidelity report, so the inkjet rows run without one, except the mountain rows,
+which add the inkjet compiler's colour fidelity report (manifest ``color_fidelity``): mean ΔE00
 after a σ = 12 px Gaussian blur in CIELAB, and the excess texture, both over the simulated slices (the
 paper's values are from photographs of the prints).
 
@@ -26,6 +27,7 @@ import runpy
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -106,7 +108,7 @@ def compile_options(row: Row, fraction: float, device: str) -> dict:
     options = {key: value for key, value in row.options.items() if key != "workflow"}
     options["device"] = device
     if row.target == "inkjet":
-        options.update(gcvf=False, min_slices=1)
+        options.update(gcvf=False, min_slices=1, fidelity=row.key.startswith("mountain"))
     elif row.kind == "grid":
         options["voxel"] = SLICER_PITCH_MM / fraction ** (1.0 / 3.0)
     return options
@@ -146,9 +148,11 @@ def run_row(row: Row, fraction: float, device: str, out: Path) -> dict:
 
 
 def row_fraction(row: Row, fraction: float, min_samples: float) -> float:
-    """``fraction``, raised so the row compiles at least ``min_samples`` (1 for rows run whole)."""
+    """``fraction``, raised so an inkjet row compiles at least ``min_samples`` (1 for rows run whole)."""
     if row.kind == "whole":
         return 1.0
+    if row.kind == "grid":  # slicer exports are dominated by meshing the regions, not by fixed costs
+        return fraction
     return min(1.0, max(fraction, min_samples / row.samples))
 
 
@@ -225,8 +229,8 @@ def main() -> None:
     if unknown:
         raise SystemExit(f"unknown rows {unknown}; choose from {', '.join(by_key)}")
     rows = [by_key[key] for key in args.rows.split(",") if key] or ROWS
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    Path(args.out).mkdir(parents=True, exist_ok=True)
+    out = Path(tempfile.mkdtemp(prefix="run-", dir=args.out))  # this run's own, so a killed run leaves no clash
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; fraction {args.fraction:g}")
     print(HEADER)
     for device in devices(args.device):
