@@ -58,7 +58,7 @@ design = showcase()
 
 def main(coarse: bool = False) -> None:
     """Compile the row to colour inkjet slices and print the colour fidelity report's mean ΔE00."""
-    out = Path("out") / "showcase"
+    out = Path("prints") / "showcase"
     manifest = wf.compile(design, "inkjet", out, coarse=coarse, gcvf=False, force=True)
     fidelity = manifest.data["color_fidelity"]
     data = manifest.data

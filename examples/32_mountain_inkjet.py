@@ -28,7 +28,7 @@ design = plate(scale=0.25)  # reduced for quick looks and the test suite; the be
 def main(coarse: bool = False) -> None:
     """Compile the plate once per allocator and print each one's colour fidelity beside the paper's photographs."""
     for dither in DITHERS:
-        manifest = wf.compile(design, "inkjet", Path("out") / f"mountain-{dither}", dither=dither, coarse=coarse,
+        manifest = wf.compile(design, "inkjet", Path("prints") / f"mountain-{dither}", dither=dither, coarse=coarse,
                               gcvf=False, force=True)
         color = manifest.data["color_fidelity"]
         paper = PAPER.get(dither)
