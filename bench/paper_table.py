@@ -9,8 +9,8 @@ the samples), slicer rows sample a grid F^(1/3) times coarser, and the extrusion
 whole. "full est." is our wall time scaled to the paper's sample count. The paper's figures are single runs
 on an Apple M5 MacBook Pro with 10 CPU threads.
 
-The paper's exports write no fidelity report, so the inkjet rows run without one, except the mountain rows,
-which add the inkjet compiler's colour fidelity report (manifest ``color_fidelity``): mean ΔE00
+The paper's exports write no fidelity report, so the timed compiles make none; the mountain inkjet rows then
+compile once more, untimed, for the inkjet compiler's colour fidelity report (manifest ``color_fidelity``): mean ΔE00
 after a σ = 12 px Gaussian blur in CIELAB, and the excess texture, both over the simulated slices (the
 paper's values are from photographs of the prints).
 
@@ -108,7 +108,7 @@ def compile_options(row: Row, fraction: float, device: str) -> dict:
     options = {key: value for key, value in row.options.items() if key != "workflow"}
     options["device"] = device
     if row.target == "inkjet":
-        options.update(gcvf=False, min_slices=1, fidelity=row.key.startswith("mountain"))
+        options.update(gcvf=False, min_slices=1, fidelity=False)
     elif row.kind == "grid":
         options["voxel"] = SLICER_PITCH_MM / fraction ** (1.0 / 3.0)
     return options
@@ -141,10 +141,13 @@ def run_row(row: Row, fraction: float, device: str, out: Path) -> dict:
     started = time.perf_counter()
     manifest = wf.compile(design, row.target, target, workflow=row.options.get("workflow"), force=True, **options)
     wall = time.perf_counter() - started
-    data = manifest.data
-    color = data.get("color_fidelity") or {}
-    return {"samples": samples_of(row, data), "wall_s": wall,
-            "delta_e00": color.get("delta_e00_mean"), "texture": color.get("excess_texture")}
+    result = {"samples": samples_of(row, manifest.data), "wall_s": wall}
+    if row.target == "inkjet" and row.key.startswith("mountain"):  # the colour report, in a compile of its own
+        checked = wf.compile(design, row.target, target.with_name(f"fidelity-{target.name}"), force=True,
+                             **{**options, "fidelity": True})
+        color = checked.data["color_fidelity"]
+        result.update(delta_e00=color["delta_e00_mean"], texture=color["excess_texture"])
+    return result
 
 
 def row_fraction(row: Row, fraction: float, min_samples: float) -> float:
