@@ -17,11 +17,11 @@ sampled_box = runpy.run_path(str(Path(__file__).with_name("24_vdb_fire.py")))["s
 def one_foot(x, y, z, size):
     """HU of one foot centred at x = 0: an ankle column up z, a sole along +y, bones inside (air -1000)."""
     height = z + size[2] / 2
-    ankle = np.hypot(x / 0.16, (y + 0.25 * size[1]) / 0.2) < 0.2 * size[0]
+    ankle = (x / (0.11 * size[0])) ** 2 + ((y + 0.25 * size[1]) / (0.14 * size[1])) ** 2 < 1.0
     sole = (((x / (0.2 * size[0])) ** 2 + (y / (0.5 * size[1])) ** 2 < 1.0)
             & (height < 0.25 * size[2] * (1.0 - 0.6 * (y / size[1] + 0.5))))
     hu = np.where((ankle & (height < 0.98 * size[2])) | sole, -80.0 + 120.0 * (height > 3.0), -1000.0)  # fat, skin
-    tibia = np.hypot(x, y + 0.25 * size[1]) < 0.05 * size[0]
+    tibia = np.hypot(x, y + 0.25 * size[1]) < 0.035 * size[0]
     heel = np.sqrt(x**2 + (y + 0.3 * size[1]) ** 2 + (height - 0.1 * size[2]) ** 2) < 0.07 * size[1]
     rays = (np.abs(((x / (0.07 * size[0]) + 2.5) % 1.0) - 0.5) < 0.18) & (np.abs(x) < 0.15 * size[0]) \
         & (y > -0.05 * size[1]) & (y < 0.42 * size[1]) & (np.abs(height - 0.06 * size[2]) < 0.02 * size[2])
