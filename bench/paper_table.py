@@ -10,8 +10,9 @@ whole. "full est." is our wall time scaled to the paper's sample count. The pape
 on an Apple M5 MacBook Pro with 10 CPU threads.
 
 The paper's exports write no fidelity report, so the timed compiles make none; the mountain inkjet rows then
-compile once more, untimed, for the inkjet compiler's colour fidelity report (manifest ``color_fidelity``): mean ΔE00
-after a σ = 12 px Gaussian blur in CIELAB, and the excess texture, both over the simulated slices (the
+compile once more, untimed, for the inkjet compiler's colour fidelity report (manifest ``color_fidelity``) of
+the whole plate (at the coarse preview grid when F < 1: a thin slab seen from above is not the plate): mean
+ΔE00 after a σ = 12 px Gaussian blur in CIELAB, and the excess texture, both over the simulated slices (the
 paper's values are from photographs of the prints).
 
 Usage: python bench/paper_table.py [--rows fire,feet-color] [--fraction 0.01] [--device cpu,cuda] [--out DIR]
@@ -128,9 +129,8 @@ def run_row(row: Row, fraction: float, device: str, out: Path) -> dict:
     """Child process: build, compile, report one row as JSON (wall of the compile alone)."""
     import wfab as wf
 
-    design, namespace = full_design(row)
-    if row.kind == "slab" and fraction < 1.0:
-        design = slab_of(design, fraction)
+    whole, namespace = full_design(row)
+    design = slab_of(whole, fraction) if row.kind == "slab" and fraction < 1.0 else whole
     options = compile_options(row, fraction, device)
     if row.kind == "grid":
         options["filaments"] = namespace["FILAMENTS"]
@@ -142,9 +142,9 @@ def run_row(row: Row, fraction: float, device: str, out: Path) -> dict:
     manifest = wf.compile(design, row.target, target, workflow=row.options.get("workflow"), force=True, **options)
     wall = time.perf_counter() - started
     result = {"samples": samples_of(row, manifest.data), "wall_s": wall}
-    if row.target == "inkjet" and row.key.startswith("mountain"):  # the colour report, in a compile of its own
-        checked = wf.compile(design, row.target, target.with_name(f"fidelity-{target.name}"), force=True,
-                             **{**options, "fidelity": True})
+    if row.target == "inkjet" and row.key.startswith("mountain"):  # the colour report, in a compile of its own:
+        checked = wf.compile(whole, row.target, target.with_name(f"fidelity-{target.name}"), force=True,
+                             **{**options, "fidelity": True, "coarse": fraction < 1.0})  # whole plate, seen from above
         color = checked.data["color_fidelity"]
         result.update(delta_e00=color["delta_e00_mean"], texture=color["excess_texture"])
     return result
