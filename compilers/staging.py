@@ -34,7 +34,7 @@ from contextlib import contextmanager
 from contextvars import ContextVar
 from pathlib import Path
 
-from wfab.errors import CompileCancelled, OutputError, PlanError
+from wfab.errors import CompileCancelled, OutputError
 
 MANIFEST_NAME = "manifest.json"
 _REPLACE_ALLOWED: ContextVar[frozenset[str]] = ContextVar("wfab_replace_allowed", default=frozenset())
@@ -254,26 +254,3 @@ def _remove(path: Path) -> None:
         shutil.rmtree(path, ignore_errors=True)
     else:
         path.unlink(missing_ok=True)
-
-
-def check_free_space(path: str | Path, needed_bytes: int) -> int:
-    """Check the disk holding ``path`` (or its nearest existing parent) has ``needed_bytes`` free.
-
-    Returns:
-        The free bytes.
-
-    Raises:
-        PlanError: Less space is free than needed; the message gives both numbers.
-    """
-    probe = Path(path).absolute()
-    while not probe.exists() and probe != probe.parent:
-        probe = probe.parent
-    free = shutil.disk_usage(probe).free
-    if free < needed_bytes:
-        raise PlanError(f"output needs {_size(needed_bytes)} but only {_size(free)} is free",
-                        str(probe), "free disk space, write elsewhere or use a coarser voxel size")
-    return free
-
-
-def _size(count: int) -> str:
-    return f"{count / 1e9:.2f} GB" if count >= 1e9 else f"{count / 1e6:.1f} MB"

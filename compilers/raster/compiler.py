@@ -14,8 +14,9 @@ import os
 import time
 from pathlib import Path
 
-from wfab.compilers.contract import Compiler, Manifest, Progress, no_progress, register_compiler
-from wfab.compilers.inkjet.planning import InkjetPlan, make_plan, uses_color
+from wfab.compilers.contract import Manifest, Progress, no_progress, register_compiler
+from wfab.compilers.inkjet.compiler import InkjetCompiler
+from wfab.compilers.inkjet.planning import InkjetPlan, make_plan
 from wfab.compilers.inkjet.slab_kernel import TILE, InkjetKernel
 from wfab.compilers.raster.options import DEPTHS, FORMATS, RasterOptions
 from wfab.compilers.raster.writer import RasterStackWriter, safe_name
@@ -25,16 +26,16 @@ from wfab.errors import PlanError
 
 
 @register_compiler
-class RasterCompiler(Compiler):
-    """Per-material bitmaps (1-bit halftone) or contone images (8/16-bit) per layer, TIFF or PNG."""
+class RasterCompiler(InkjetCompiler):
+    """Per-material bitmaps (1-bit halftone) or contone images (8/16-bit) per layer, TIFF or PNG.
+
+    Required attributes and resolution (the printer's default material for a geometry-only design) are the
+    inkjet target's; planning adds the image options; running writes images instead of a PNG stack.
+    """
 
     name = "raster"
-    requires = frozenset({"volume_fractions"})
     Options = RasterOptions
     description = "per-material greyscale TIFF/PNG layers (1-bit halftone or 8/16-bit contone) for open RIPs"
-
-    def required_attributes(self, design, options: RasterOptions) -> set[str]:
-        return {"color_rgba"} if uses_color(design, options) else {"volume_fractions"}
 
     def plan(self, design, options: RasterOptions, out: Path | None = None) -> InkjetPlan:
         if options.depth not in DEPTHS:

@@ -32,7 +32,7 @@ def check_free_space(path: str | Path, needed_bytes: int) -> int:
     probe = nearest_existing(path)
     free = shutil.disk_usage(probe).free
     if free < needed_bytes:
-        raise PlanError(f"the output needs about {_size(needed_bytes)} but {probe} has {_size(free)} free",
+        raise PlanError(f"the output needs {_size(needed_bytes)} but only {_size(free)} is free on {probe}",
                         str(path), "free disk space, write elsewhere or use a coarser voxel size")
     return free
 

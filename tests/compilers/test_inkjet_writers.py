@@ -26,7 +26,8 @@ from wfab.compilers.shared.materials import (
     palette_rgba,
 )
 from wfab.compilers.shared.png_stack import SliceStackWriter, available_compressors
-from wfab.compilers.staging import check_free_space, staged_output
+from wfab.compilers.shared.preflight import check_free_space
+from wfab.compilers.staging import staged_output
 from wfab.errors import CompileCancelled
 
 PALETTE = np.array([[255, 255, 255, 255], [0, 90, 158, 255], [255, 140, 0, 255], [26, 26, 29, 128]],

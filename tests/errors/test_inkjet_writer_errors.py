@@ -10,7 +10,8 @@ from wfab.compilers.inkjet.gcvf import write_gcvf
 from wfab.compilers.inkjet.printers import load_printer, validate_voxel
 from wfab.compilers.shared.materials import Material, MaterialLibrary, palette_for
 from wfab.compilers.shared.png_stack import SliceStackWriter, pick_compressor
-from wfab.compilers.staging import check_free_space, staged_output
+from wfab.compilers.shared.preflight import check_free_space
+from wfab.compilers.staging import staged_output
 from wfab.errors import OutputError, PlanError
 
 PALETTE = np.array([[255, 255, 255, 255], [0, 90, 158, 255]], dtype=np.uint8)
