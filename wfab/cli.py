@@ -188,8 +188,10 @@ def _cmd_compile(args) -> int:
         print(f"continued an interrupted compile: {timings['resumed_tasks']} of {timings['local_tasks']} z-ranges "
               "were already done")
     compiled = timings.get("total_wall_s")
-    inner = f" (of which the compile {compiled:.1f} s, the rest loading and resolving)" if compiled else ""
-    print(f"wrote {len(manifest.files)} file(s) to {manifest.out} in {time.perf_counter() - started:.1f} s wall{inner}")
+    elapsed = time.perf_counter() - started
+    inner = (f" (of which the compile {compiled:.1f} s, the rest loading and resolving)"
+             if compiled and elapsed - compiled >= 0.05 else "")
+    print(f"wrote {len(manifest.files)} file(s) to {manifest.out} in {elapsed:.1f} s wall{inner}")
     return 0
 
 

@@ -43,6 +43,9 @@ class RasterCompiler(InkjetCompiler):
         if options.format not in FORMATS:
             raise PlanError(f"unknown image format {options.format!r}", "raster options",
                             f"use one of {', '.join(FORMATS)}")
+        if options.gcvf:
+            raise PlanError("the raster target writes per-material images, not a GrabCAD .gcvf archive",
+                            "raster options", "drop --gcvf, or compile with --target inkjet for Voxel Print")
         if options.depth > 1:
             options = dataclasses.replace(options, fidelity=False)
         return dataclasses.replace(make_plan(design, options, out), target="raster")

@@ -106,3 +106,9 @@ def test_cli_raster_target(tmp_path):
                           str(tmp_path / "bad"), "--coarse", "--depth", "3"], capture_output=True, text=True,
                          timeout=300)
     assert bad.returncode == 1 and "depth" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_raster_refuses_a_gcvf_request(tmp_path):
+    with pytest.raises(PlanError, match="gcvf"):
+        wf.compile(gradient_bar(), "raster", tmp_path / "g", coarse=True, gcvf=True)
+    assert not (tmp_path / "g").exists()
