@@ -16,8 +16,8 @@ import os
 import time
 
 import wfab as wf
-from wfab.geometry import Shape
-from wfab.primitives import primitive_node
+from wfab.design.geometry import Shape
+from wfab.design.primitives import primitive_node
 
 
 def designs(size: float) -> dict:

@@ -28,7 +28,7 @@ import warp as wp
 from budget import Run
 
 from wfab.kernels.mesh_sdf import MeshSdf
-from wfab.volumes import mesh_from_arrays
+from wfab.sampled.volumes import mesh_from_arrays
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "22_mesh_graded.py"
 CAPSULE_MESH = "mesh(trimesh.creation.capsule(height=30.0, radius=8.0, count=[24, 24]))"
@@ -40,7 +40,7 @@ DESIGNS = {
     "mesh-sign": f"part = {CAPSULE_MESH}\nfield = {BY_HEIGHT}",
     "mesh-graded": None,  # the example file
 }
-HEADER = "import trimesh\n\nimport wfab as wf\nfrom wfab.sampled import mesh\n\n"
+HEADER = "import trimesh\n\nimport wfab as wf\nfrom wfab.sampled.sources import mesh\n\n"
 
 
 def timed(label: str, samples: int, run) -> None:

@@ -16,7 +16,7 @@ import trimesh
 import warp as wp
 
 import wfab as wf
-from wfab import sampled
+from wfab.sampled import sources as sampled
 
 ROCKS = os.path.join(os.path.dirname(wp.__file__), "examples", "assets", "rocks.nvdb")
 

@@ -12,9 +12,9 @@ import resource
 import time
 
 import wfab as wf
-from wfab.calibration.shore_j750 import j750_shore_to_fractions
-from wfab.resolver import resolve
-from wfab.sampling import Grid
+from wfab.kernels.grid import Grid
+from wfab.translation.calibration.shore_j750 import j750_shore_to_fractions
+from wfab.translation.resolver import resolve
 
 VOXEL = (25.4 / 600, 25.4 / 300, 0.027)
 SHORE = wf.linear(65, 85, (-38, 0, 0), (38, 0, 0))

@@ -57,7 +57,7 @@ def compile_design(design, target: str, out, progress: Progress | None = None, w
                         "compile this target without --resume")
     from wfab.compilers.shared.design_checks import check_design
     from wfab.compilers.staging import check_output_target
-    from wfab.design_io import check_graph
+    from wfab.design_files import check_graph
 
     check_graph(design)
     compiler = get_compiler(target)

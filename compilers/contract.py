@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from wfab.errors import PlanError
-from wfab.lowering import resolve_for
+from wfab.translation.resolver import resolve_for
 
 Progress = Callable[[str, float], None]
 

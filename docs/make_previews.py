@@ -24,8 +24,8 @@ CAMERA = {"15_mountain_colour": "top", "32_mountain_inkjet": "top",  # picture p
 
 def pick_attribute(example: Path) -> str | None:
     """The attribute to colour ``example`` by (None: geometry only)."""
-    from wfab.analysis import attribute_catalog
-    from wfab.design_io import load_design
+    from wfab.analysis.catalog import attribute_catalog
+    from wfab.design_files import load_design
 
     names = [info.name for info in attribute_catalog(load_design(str(example)).node).values()]
     for name in PREFERRED:

@@ -14,7 +14,7 @@ design = wf.box((100, 30, 10)).with_attribute("shore_hardness", wf.linear(65, 85
 
 def main(coarse: bool = False) -> None:
     """Print both chains and the Vero / temperature / flow profiles along the bar."""
-    from wfab.resolver import explain_chain, resolve
+    from wfab.translation.resolver import explain_chain, resolve
 
     count = 5 if coarse else 11
     points = np.stack([np.linspace(-38, 38, count), np.zeros(count), np.zeros(count)], -1)

@@ -17,7 +17,7 @@ design = wf.union(tabs[0], gauge, tabs[1], k=1.0)
 
 def main(coarse: bool = False) -> None:
     """Print the chain per region and the fractions along the specimen's axis."""
-    from wfab.resolver import explain_chain, resolve
+    from wfab.translation.resolver import explain_chain, resolve
 
     print(explain_chain(design, {"volume_fractions"}, "j750"))
     resolved = resolve(design, {"volume_fractions"}, "j750")

@@ -6,7 +6,7 @@ Run: wfab info examples/20_ct_color.py ; wfab sample examples/20_ct_color.py --a
 from pydicom.data import get_testdata_file
 
 import wfab as wf
-from wfab.sampled import volume
+from wfab.sampled.sources import volume
 
 ct = volume(get_testdata_file("CT_small.dcm"))  # attribute "radiodensity" (HU), placed in DICOM patient mm
 hu = ct.field("radiodensity")

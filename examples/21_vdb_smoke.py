@@ -6,7 +6,7 @@ Run: wfab info examples/21_vdb_smoke.py ; (from a file: wf.volume("smoke.vdb") g
 import numpy as np
 
 import wfab as wf
-from wfab.sampled import volume
+from wfab.sampled.sources import volume
 
 n, pitch = 24, 1.0  # --coarse size: 24^3 voxels of 1 mm
 axis = (np.arange(n) - (n - 1) / 2) * pitch

@@ -6,7 +6,7 @@ Run: wfab info examples/22_mesh_graded.py ; wfab sample examples/22_mesh_graded.
 import trimesh
 
 import wfab as wf
-from wfab.sampled import mesh
+from wfab.sampled.sources import mesh
 
 part = mesh(trimesh.creation.capsule(height=30.0, radius=8.0, count=[24, 24]))  # any STL/OBJ/PLY/3MF/GLB path too
 design = part.with_attribute("shore_hardness", wf.clamp(45.0 - 8.0 * wf.D, 45.0, 85.0))  # D < 0 inside

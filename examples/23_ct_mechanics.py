@@ -7,7 +7,7 @@ Run: wfab compile examples/23_ct_mechanics.py --target inkjet --workflow j750 -o
 from pydicom.data import get_testdata_file
 
 import wfab as wf
-from wfab.sampled import volume
+from wfab.sampled.sources import volume
 
 ct = volume(get_testdata_file("CT_small.dcm"))  # HU, in DICOM patient mm
 hu = ct.field("radiodensity")

@@ -6,7 +6,7 @@ Run: wfab compile examples/24_vdb_fire.py --target inkjet -o out/fire --coarse ;
 import numpy as np
 
 import wfab as wf
-from wfab.sampled import volume
+from wfab.sampled.sources import volume
 
 PAPER_BOX_MM = (100.0, 42.0, 43.0)  # 1.86e9 samples on the J750's 600 x 300 dpi x 27 um grid
 

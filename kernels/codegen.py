@@ -3,7 +3,7 @@
 The lowered program is a list of SSA assignments over the query point ``p`` and the parameter array
 ``params``; every number in the design is a ``params[i]`` load, so editing a value never changes the code.
 Vector attributes are scalarised (one float variable per component); every attribute carries a ``bool``
-defined flag. See ``wfab.reference`` for the numpy twin of these semantics.
+defined flag. See ``wfab.analysis.reference`` for the numpy twin of these semantics.
 
 Domain rule: an attribute attached at node N is defined where ``phi_N <= margin``. The margin is 0 at the
 root and grows by the blend radius under smooth booleans and by the offset/shell amount under those ops,
@@ -16,11 +16,11 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from types import ModuleType
 
+from wfab.analysis.requests import AttrRequest
+from wfab.design.conflict_rules import resolver_for
+from wfab.design.ir import Node
+from wfab.design.primitives import is_primitive, primitive
 from wfab.errors import DesignError
-from wfab.ir import Node
-from wfab.primitives import is_primitive, primitive
-from wfab.requests import AttrRequest
-from wfab.resolvers import resolver_for
 
 UNARY_WARP = {"neg": "(-{0})", "abs": "wp.abs({0})", "sin": "wp.sin({0})", "cos": "wp.cos({0})",
               "tan": "wp.tan({0})", "asin": "wp.asin({0})", "acos": "wp.acos({0})", "atan": "wp.atan({0})",
@@ -84,7 +84,7 @@ class Lowering:
         self._count = 0
         self._expr_memo: dict[tuple, tuple[list[str], str | None]] = {}
         self._provides: dict[tuple[int, str], bool] = {}
-        from wfab.extensions import expression_lowerers, geometry_lowerers
+        from wfab.design.extensions import expression_lowerers, geometry_lowerers
 
         self.geometry_lowerers = geometry_lowerers()
         self.expression_lowerers = expression_lowerers()
@@ -245,7 +245,7 @@ class Lowering:
         request = self.requests[key]
         finite = " and ".join(f"finite({c})" for c in comps) or "True"  # raw values: NaN/inf is undefined
         if request.type == "fractions":
-            from wfab.fields import Field, fraction_materials
+            from wfab.design.fields import Field, fraction_materials
 
             own = fraction_materials(Field(field_node))
             by_name = dict(zip(own, comps, strict=True))

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wfab.design.geometry import Shape, root_node
 from wfab.errors import DesignError, PlanError, UnboundedGeometryError
-from wfab.geometry import Shape, root_node
 
 WARP_DIM_LIMIT = 2**31 - 1
 Vec3 = tuple[float, float, float]

@@ -6,7 +6,7 @@ a dense volume is a ``wp.array4d`` indexed ``[k, j, i, channel]`` (z, y, x, c). 
 world points to ``q`` with the node's world->index affine (kernel parameters), so moving or rotating the
 data never recompiles. The data's cell box is ``-0.5 <= q <= n - 0.5`` on every axis.
 
-:mod:`wfab.sampled_ops` holds the numpy twins used as the test oracle.
+:mod:`wfab.sampled.op` holds the numpy twins used as the test oracle.
 """
 
 import warp as wp

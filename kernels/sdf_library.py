@@ -1,6 +1,6 @@
 """Warp functions for the signed distance of each primitive and the blend operators (mm).
 
-Generated modules call these; :mod:`wfab.reference` holds their numpy twins (the test oracle).
+Generated modules call these; :mod:`wfab.analysis.reference` holds their numpy twins (the test oracle).
 Conventions: negative inside; primitives centred at the origin; cylinders, cones and capsules along z;
 the torus lies in the xy plane.
 """

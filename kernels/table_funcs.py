@@ -1,4 +1,4 @@
-"""Warp helpers for calibrated lookup tables, called from generated kernels (see ``wfab.table_ops``).
+"""Warp helpers for calibrated lookup tables, called from generated kernels (see ``wfab.translation.table_ops``).
 
 1-D tables live in the kernel's ``params`` array (breakpoints at ``x_at``, values at ``y_at``, ``count`` of
 each), so editing a calibration changes numbers, never code. 2-D tables are kernel input arrays:

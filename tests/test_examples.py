@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 import wfab as wf
-from wfab.design_io import load_design
+from wfab.design_files import load_design
 
 EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "examples").glob("[0-9][0-9]_*.py"))
 

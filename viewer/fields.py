@@ -13,10 +13,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wfab import attributes
-from wfab.analysis import attribute_catalog
+from wfab.analysis.catalog import attribute_catalog
+from wfab.design import attributes
 from wfab.errors import DesignError
-from wfab.sampling import Grid, sample, sample_grid
+from wfab.kernels.grid import Grid
+from wfab.kernels.sampling import sample, sample_grid
 
 from .headless import import_pyvista
 
@@ -142,8 +143,7 @@ class DesignFields:
 
 def _resolve(design, target: str, workflow: str | None):
     from wfab.compilers.base import get_compiler
-    from wfab.lowering import resolve_for
-    from wfab.resolver import explain_chain
+    from wfab.translation.resolver import explain_chain, resolve_for
 
     compiler = get_compiler(target)
     required = compiler.required_attributes(design, compiler.make_options())

@@ -3,15 +3,19 @@
 Describe an object once as implicit geometry (signed distance, mm, negative inside) plus named, typed
 attribute fields; wfab composes them, lowers them through translation models and compiles them, slab by
 slab in generated Warp kernels, for inkjet, extrusion and slicer targets.
+
+The stages are subpackages: ``design`` (the language), ``analysis`` (what kernels need to know of a design),
+``translation`` (models, tables, resolver, calibration), ``sampled`` (volumes and meshes), ``lattices``, and
+``cli``; ``wfab.kernels``, ``wfab.compilers`` and ``wfab.viewer`` follow them. The public names below are
+imported the first time they are used, so ``import wfab`` is quick and a command loads only what it runs.
 """
 
 from . import start_up  # first: the CLI's Ctrl-C while importing (stdlib only)
 
 # isort: split
-from . import models  # noqa: E402  (registers the built-in translation models)
-from .attributes import AttributeSpec, declare_attribute
-from .defined import check_defined
-from .errors import (
+import importlib  # noqa: E402
+
+from .errors import (  # noqa: E402
     AttributeTypeError,
     DesignError,
     DesignFileError,
@@ -22,87 +26,52 @@ from .errors import (
     UndefinedAttributeError,
     WfabError,
 )
-from .fields import (
-    D,
-    Field,
-    X,
-    Y,
-    Z,
-    acos,
-    as_field,
-    asin,
-    atan,
-    atan2,
-    ceil,
-    clamp,
-    constant,
-    cos,
-    exp,
-    field,
-    floor,
-    fract,
-    fractions,
-    length,
-    lerp,
-    log,
-    log10,
-    sign,
-    sin,
-    smoothstep,
-    sqrt,
-    tan,
-    vec3,
-    vec4,
-    where,
-)
-from .fields import abs_ as abs  # noqa: A004
-from .fields import max_ as max  # noqa: A004
-from .fields import min_ as min  # noqa: A004
-from .fields import pow_ as pow  # noqa: A004
-from .geometry import (
-    Shape,
-    box,
-    capsule,
-    cone,
-    cylinder,
-    diamond,
-    difference,
-    ellipsoid,
-    gyroid,
-    intersection,
-    plane,
-    register_primitive,
-    rounded_box,
-    schwarz_p,
-    sphere,
-    torus,
-    union,
-)
-from .gradients import boundary, cylindrical, linear, periodic, radial, spherical
-from .lattices import lattice  # (also registers the lattice families and their primitives)
-from .primitives import Primitive
-from .resolver import resolve
-from .sampled import SampledShape, height_map, image_plate, mesh, threshold, volume
-from .sampling import (
-    Grid,
-    GridSlab,
-    LayerGrid,
-    LayerSample,
-    PolylineSample,
-    SampleResult,
-    require_defined,
-    sample,
-    sample_grid,
-    sample_layers,
-    sample_polyline,
-)
-from .table_nd import LookupNDModel, TableND, lookupnd
-from .translation import TranslationModel, translate
+
+_PUBLIC = {
+    "wfab.design.attributes": ("AttributeSpec", "declare_attribute"),
+    "wfab.design.fields": ("D", "Field", "X", "Y", "Z", "acos", "as_field", "asin", "atan", "atan2", "ceil", "clamp",
+                           "constant", "cos", "exp", "field", "floor", "fract", "fractions", "length", "lerp", "log",
+                           "log10", "sign", "sin", "smoothstep", "sqrt", "tan", "vec3", "vec4", "where"),
+    "wfab.design.geometry": ("Shape", "box", "capsule", "cone", "cylinder", "diamond", "difference", "ellipsoid",
+                             "gyroid", "intersection", "plane", "register_primitive", "rounded_box", "schwarz_p",
+                             "sphere", "torus", "union"),
+    "wfab.design.gradients": ("boundary", "cylindrical", "linear", "periodic", "radial", "spherical"),
+    "wfab.design.primitives": ("Primitive",),
+    "wfab.lattices": ("lattice",),
+    "wfab.translation.defined": ("check_defined", "require_defined"),
+    "wfab.translation.resolver": ("resolve",),
+    "wfab.translation.table_nd": ("LookupNDModel", "TableND", "lookupnd"),
+    "wfab.translation.model": ("TranslationModel", "translate"),
+    "wfab.sampled.sources": ("SampledShape", "height_map", "image_plate", "mesh", "threshold", "volume"),
+    "wfab.kernels.grid": ("Grid", "LayerGrid"),
+    "wfab.kernels.sampling": ("GridSlab", "LayerSample", "PolylineSample", "SampleResult", "sample", "sample_grid",
+                              "sample_layers", "sample_polyline"),
+}
+_WHERE: dict[str, tuple[str, str | None]] = {name: (module, name) for module, names in _PUBLIC.items()
+                                             for name in names}
+_WHERE.update({"abs": ("wfab.design.fields", "abs_"), "max": ("wfab.design.fields", "max_"),
+               "min": ("wfab.design.fields", "min_"), "pow": ("wfab.design.fields", "pow_"),
+               "models": ("wfab.translation.library", None), "lattices": ("wfab.lattices", None)})
 
 __version__ = "0.1.0"
 
 if not start_up.is_cli():
     start_up.release()
+
+
+def __getattr__(name: str):
+    """A public name, imported from its stage on first use."""
+    if name not in _WHERE:
+        raise AttributeError(f"module 'wfab' has no attribute {name!r}")
+    module_name, attribute = _WHERE[name]
+    module = importlib.import_module(module_name)
+    value = module if attribute is None else getattr(module, attribute)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})
 
 
 def compile(design, target: str, out, progress=None, workflow: str | None = None, **options):  # noqa: A001
@@ -113,6 +82,7 @@ def compile(design, target: str, out, progress=None, workflow: str | None = None
     from wfab.compilers.base import compile_design
 
     return compile_design(design, target, out, progress=progress, workflow=workflow, **options)
+
 
 __all__ = [
     "AttributeSpec", "AttributeTypeError", "compile", "D", "DesignError", "DesignFileError", "Field", "Grid",

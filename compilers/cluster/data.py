@@ -1,6 +1,6 @@
 """Sampled data (volumes, NanoVDB grids, meshes) for cluster workers, by content hash.
 
-A design names its sampled data by content hash (``wfab.sampled_ops``); the data themselves live in the
+A design names its sampled data by content hash (``wfab.sampled.op``); the data themselves live in the
 process that loaded them. For a cluster compile the client packs each datum once (:func:`pack_design_data`),
 scatters it to the cluster once per job, and every task receives the scattered future: Dask moves a datum
 to a worker the first time a task there needs it and keeps it in that worker's memory for the others, so
@@ -17,10 +17,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from wfab.design.geometry import root_node
 from wfab.errors import DesignError, PlanError
-from wfab.geometry import root_node
-from wfab.sampled_ops import content_hash, data_for, register_data
-from wfab.volumes import VdbGrid
+from wfab.sampled.op import content_hash, data_for, register_data
+from wfab.sampled.volumes import VdbGrid
 
 UNPACKED: Counter[str] = Counter()
 _LOCK = threading.Lock()

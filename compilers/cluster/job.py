@@ -102,7 +102,7 @@ class ClusterJob:
         self._lock = threading.Lock()
 
     def _job_spec(self) -> JobSpec:
-        from wfab.design_io import from_json, to_json
+        from wfab.design_files import from_json, to_json
 
         nz = self._check_digits()
         document = to_json(self.plan.design)

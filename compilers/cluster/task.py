@@ -43,7 +43,7 @@ class JobSpec:
 
     Attributes:
         key: The job's content key (design key, target, options); names the staging folder.
-        design: The resolved design's JSON document (:func:`wfab.design_io.to_json`).
+        design: The resolved design's JSON document (:func:`wfab.design_files.to_json`).
         options: Inkjet options, the compressor resolved so client and workers deflate alike.
         staging: The staging folder (storage every worker sees at this path).
         layers: Layers of the whole grid.
@@ -65,7 +65,7 @@ def prepared(job: JobSpec):
     """The job's plan and loaded kernel in this process (kept for the next tasks of the job)."""
     from wfab.compilers.inkjet.planning import make_plan
     from wfab.compilers.inkjet.slab_kernel import InkjetKernel
-    from wfab.design_io import from_json
+    from wfab.design_files import from_json
 
     cache_key = (job.design["key"], repr(job.options))
     if cache_key not in _PREPARED:

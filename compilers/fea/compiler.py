@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wfab.analysis import attribute_catalog
+from wfab.analysis.catalog import attribute_catalog
 from wfab.compilers.contract import Compiler, Manifest, Plan, Progress, no_progress, register_compiler
 from wfab.compilers.fea import properties as props
 from wfab.compilers.fea.calculix import ccx_path
@@ -36,9 +36,8 @@ from wfab.errors import PlanError, ResolutionError
 from wfab.kernels.device import resolve_device
 from wfab.kernels.grid import Grid
 from wfab.kernels.sampling import attribute_requests, sample
-from wfab.lowering import resolve_for
-from wfab.resolver import explain_chain, find_chain, regions
-from wfab.translation import translate
+from wfab.translation.model import translate
+from wfab.translation.resolver import explain_chain, find_chain, regions, resolve_for
 
 
 @register_compiler

@@ -12,13 +12,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wfab.calibration.mechanics import homogenise, load_mechanics
-from wfab.calibration.modulus_toughness import load_forward_model
 from wfab.compilers.inkjet.slab_kernel import TILE, InkjetKernel
 from wfab.compilers.shared.voxel_run import VoxelRun
 from wfab.kernels.grid import Grid
 from wfab.kernels.sampling import sample_grid
-from wfab.sampling import require_defined
+from wfab.translation.calibration.mechanics import homogenise, load_mechanics
+from wfab.translation.calibration.modulus_toughness import load_forward_model
+from wfab.translation.defined import require_defined
 
 FRACTIONS = "volume_fractions"
 PROPERTY_NAMES = ("modulus", "poisson_ratio", "density")

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from wfab.calibration.mechanics import G_PER_CM3_TO_TONNE_PER_MM3
 from wfab.compilers.fea.mesh import HexMesh
 from wfab.errors import MissingDependencyError
+from wfab.translation.calibration.mechanics import G_PER_CM3_TO_TONNE_PER_MM3
 
 FACE_SETS = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
 

@@ -12,7 +12,7 @@ import os
 import time
 from pathlib import Path
 
-from wfab.analysis import attribute_catalog
+from wfab.analysis.catalog import attribute_catalog
 from wfab.compilers.contract import Compiler, Manifest, Progress, no_progress, register_compiler
 from wfab.compilers.inkjet.gcvf import write_gcvf
 from wfab.compilers.inkjet.options import InkjetOptions
@@ -23,7 +23,7 @@ from wfab.compilers.shared.materials import palette_rgba
 from wfab.compilers.shared.png_stack import SliceStackWriter
 from wfab.compilers.shared.voxel_run import VoxelRun
 from wfab.compilers.staging import staged_output
-from wfab.fields import fractions
+from wfab.design.fields import fractions
 
 
 @register_compiler

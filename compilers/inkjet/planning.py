@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from wfab.analysis import attribute_catalog
+from wfab.analysis.catalog import attribute_catalog
 from wfab.compilers.inkjet.color import COLOR_MATERIALS
 from wfab.compilers.inkjet.options import COARSE_CELLS, DITHERS, InkjetOptions
 from wfab.compilers.inkjet.printers import PrinterProfile, load_printer, validate_voxel

@@ -19,7 +19,7 @@ from wfab.kernels.codegen import lower
 from wfab.kernels.device import init_warp
 from wfab.kernels.launch import slab_inputs
 from wfab.kernels.module_cache import load_generated
-from wfab.sampling import attribute_requests
+from wfab.kernels.sampling import attribute_requests
 
 TILE = 8  # fidelity window edge in voxels: one thread per 8 x 8 patch of a layer
 METHODS = {"stochastic": STOCHASTIC, "blue-noise": BLUE_NOISE, "error-diffusion": FRACTIONS_ONLY}

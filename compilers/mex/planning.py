@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 
 import wfab as wf
-from wfab.analysis import attribute_catalog
+from wfab.analysis.catalog import attribute_catalog
 from wfab.compilers.contract import Plan
+from wfab.design.geometry import root_node
 from wfab.errors import PlanError
-from wfab.geometry import root_node
 from wfab.kernels.grid import LayerGrid, design_bounds
 
 from .gcode import PURGE_Y

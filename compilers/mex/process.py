@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import wfab as wf
-from wfab.sampling import require_defined
+from wfab.translation.defined import require_defined
 
 from .paths import ToolPath
 

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wfab import models
-from wfab.geometry import root_node
+from wfab.design.geometry import root_node
+from wfab.translation import library as models
 
 TEMPERATURE, FLOW = "temperature:scalar", "flow_rate:scalar"
 TABLE_RANGE, TABLE_STEP = (100.0, 350.0), 0.05  # °C: flow(T) is tabulated once from the model's reference

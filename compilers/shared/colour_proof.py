@@ -68,8 +68,8 @@ class Proof:
 
 def top_view_rgba(design, resolution: int = 256, device: str | None = "cpu") -> tuple[np.ndarray, np.ndarray]:
     """The colour seen from above per column: (NY, NX, 4) RGBA (image rows, +y first) and the footprint."""
+    from wfab.kernels.grid import Grid
     from wfab.kernels.sampling import sample_grid
-    from wfab.sampling import Grid
 
     bounds = design.bounds()
     if bounds is None:

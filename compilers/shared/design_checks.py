@@ -19,10 +19,10 @@ import warnings
 
 import numpy as np
 
-from wfab.bounds import shape_bounds
+from wfab.design.bounds import shape_bounds
+from wfab.design.geometry import root_node
+from wfab.design.ir import Node
 from wfab.errors import DesignError
-from wfab.geometry import root_node
-from wfab.ir import Node
 
 PROBE_CELLS = 16  # per axis, over the design's box
 _FLAT_MM = 1e-9
@@ -91,7 +91,7 @@ def probe_says_empty(root: Node, lo: np.ndarray, hi: np.ndarray) -> str:
     """Sample the signed distance at the centres of a coarse grid of cells over the box; the design is empty
     when every centre is outside by more than its cell's half diagonal (signed distances are lower bounds
     of the distance, so no cell holds an inside point). "" when something may be inside."""
-    from wfab.reference import evaluate
+    from wfab.analysis.reference import evaluate
 
     cell = (hi - lo) / PROBE_CELLS
     axes = [lo[a] + cell[a] * (np.arange(PROBE_CELLS) + 0.5) for a in range(3)]
@@ -110,7 +110,7 @@ def probe_says_empty(root: Node, lo: np.ndarray, hi: np.ndarray) -> str:
 
 # -- open meshes ---------------------------------------------------------------------------------------
 def mesh_warnings(root: Node, allow_open_mesh: bool) -> list[str]:
-    from wfab.sampled_ops import data_for
+    from wfab.sampled.op import data_for
 
     found = []
     for node in root.walk():

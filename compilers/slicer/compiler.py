@@ -16,8 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wfab.analysis import attribute_catalog
-from wfab.attributes import key_type
+from wfab.analysis.catalog import attribute_catalog
 from wfab.compilers.contract import Compiler, Manifest, Plan, Progress, no_progress, register_compiler
 from wfab.compilers.mex.profiles import load_filament
 from wfab.compilers.mex.realised import design_workflows
@@ -39,6 +38,7 @@ from wfab.compilers.slicer.project import Project, extruder_overrides, placement
 from wfab.compilers.slicer.prusa import prusa_members
 from wfab.compilers.slicer.regions import RegionVolume, check_memory, region_grid, scalar_volume
 from wfab.compilers.slicer.threemf import write_package
+from wfab.design.attributes import key_type
 from wfab.errors import OutputError, PlanError
 from wfab.kernels.allocate.factory import ALLOCATORS
 from wfab.kernels.grid import Grid, voxel_size

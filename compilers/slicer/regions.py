@@ -21,7 +21,7 @@ import numpy as np
 import wfab as wf
 from wfab.errors import PlanError
 from wfab.kernels.grid import Grid
-from wfab.sampling import require_defined
+from wfab.translation.defined import require_defined
 
 MEMORY_BUDGET_BYTES = 3 << 30
 

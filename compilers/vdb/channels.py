@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wfab.attributes import parse_key
+from wfab.design.attributes import parse_key
 from wfab.kernels.grid import Grid
 from wfab.kernels.sampling import attribute_requests, sample_grid
 
@@ -55,7 +55,7 @@ def sample_channels(design, grid: Grid, names: list[str], band_mm: float, device
                     progress=None) -> list[Channel]:
     """Walk ``grid`` slab by slab, keeping the SDF where it is below ``band_mm`` and attributes inside (then
     extended over the band)."""
-    from wfab.attributes import lookup
+    from wfab.design.attributes import lookup
 
     requests = attribute_requests(design, names) if names else []
     sdf = Channel("sdf", "level_set", "mm", float(band_mm))

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wfab.analysis import attribute_catalog
+from wfab.analysis.catalog import attribute_catalog
 from wfab.compilers.contract import Compiler, Manifest, Plan, Progress, no_progress, register_compiler
 from wfab.compilers.shared.preflight import check_grid
 from wfab.compilers.staging import staged_output

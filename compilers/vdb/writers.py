@@ -3,7 +3,7 @@
 NanoVDB: each channel becomes a ``wp.Volume`` allocated on the 8^3 leaves its voxels touch (float or Vec3f grid,
 the channel's background elsewhere), filled by a kernel and saved with ``Volume.save_to_nvdb``; the grid name is
 written into the saved grid (Warp leaves it empty) and the grids are concatenated as segments of one file, which
-NanoVDB readers (and :func:`wfab.volumes.read_nvdb`) take grid by grid. OpenVDB: :mod:`openvdb_script` run in an
+NanoVDB readers (and :func:`wfab.sampled.volumes.read_nvdb`) take grid by grid. OpenVDB: :mod:`openvdb_script` run in an
 interpreter that imports ``pyopenvdb`` (Debian's python3-openvdb), so active voxels are exactly the channel's.
 """
 

@@ -24,7 +24,7 @@ import wfab as wf  # noqa: E402
 from wfab.compilers.cluster import local_cluster, parse_cluster, worker_specs  # noqa: E402
 from wfab.compilers.cluster.records import finished_records  # noqa: E402
 from wfab.compilers.shared.png_stack import pick_compressor  # noqa: E402
-from wfab.design_io import save_design  # noqa: E402
+from wfab.design_files import save_design  # noqa: E402
 from wfab.errors import PlanError, UndefinedAttributeError  # noqa: E402
 
 PITCH = (25.4 / 600, 25.4 / 300, 0.027)
@@ -213,7 +213,7 @@ def test_sampled_data_reaches_each_worker_once(client, tmp_path, tmp_path_factor
     import trimesh
     import warp
 
-    from wfab.sampled import mesh, volume
+    from wfab.sampled.sources import mesh, volume
 
     torus = Path(warp.__file__).parent / "tests" / "assets" / "torus.nvdb"
     ring = volume(str(torus)).threshold(0.0, inside="below").with_attribute(
@@ -283,7 +283,7 @@ def test_one_worker_equals_single_process(client, tmp_path, tmp_path_factory):
 
 
 def test_an_error_on_a_worker_reaches_the_caller_and_leaves_nothing(client, tmp_path):
-    from wfab.sampled import volume
+    from wfab.sampled.sources import volume
 
     hardness = volume(np.full((4, 4, 4), 70.0, np.float32), attribute="shore_hardness", spacing=0.5,
                       origin=(-1, -1, -0.5))

@@ -10,7 +10,7 @@ import numpy as np
 from slice_reading import read_stack
 
 import wfab as wf
-from wfab.calibration import j750_shore_to_fractions
+from wfab.translation.calibration import j750_shore_to_fractions
 
 ROOT = Path(__file__).resolve().parents[2]
 

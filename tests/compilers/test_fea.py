@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import wfab as wf
-from wfab.calibration.mechanics import homogenise
+from wfab.analysis.reference import evaluate
 from wfab.errors import PlanError, ResolutionError
-from wfab.reference import evaluate
+from wfab.translation.calibration.mechanics import homogenise
 
 LENGTH, SIDE, FORCE = 60.0, 10.0, 100.0
 needs_ccx = pytest.mark.skipif(shutil.which("ccx") is None, reason="CalculiX ccx not installed (apt calculix-ccx)")

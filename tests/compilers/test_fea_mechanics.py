@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wfab.calibration.mechanics import homogenise, load_mechanics
 from wfab.errors import DesignError
+from wfab.translation.calibration.mechanics import homogenise, load_mechanics
 
 FORWARD = Path(__file__).resolve().parents[2] / "wfab" / "calibration" / "data" / "j750_modulus_toughness_forward.json"
 RNG = np.random.default_rng(7)

@@ -20,7 +20,7 @@ import pytest
 from PIL import Image
 
 import wfab as wf
-from wfab.design_io import load_design
+from wfab.design_files import load_design
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 PITCH = (25.4 / 600, 25.4 / 300, 0.027)

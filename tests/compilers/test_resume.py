@@ -21,7 +21,7 @@ import pytest
 import wfab as wf
 from wfab.compilers.cluster.local import local_ranges
 from wfab.compilers.cluster.records import finished_records
-from wfab.design_io import save_design
+from wfab.design_files import save_design
 from wfab.errors import CompileCancelled, OutputError, PlanError
 
 PITCH = (25.4 / 600, 25.4 / 300, 0.027)

@@ -17,7 +17,7 @@ from test_resume import LAYERS, OPTIONS, StopAfter, assert_same_output, graded_b
 
 import wfab as wf
 from wfab.compilers.cluster.job import ClusterError
-from wfab.design_io import save_design
+from wfab.design_files import save_design
 from wfab.errors import CompileCancelled
 
 

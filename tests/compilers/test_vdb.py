@@ -11,9 +11,9 @@ import pytest
 from slice_reading import read_stack
 
 import wfab as wf
+from wfab.analysis.reference import evaluate
 from wfab.compilers.vdb.writers import openvdb_python
 from wfab.errors import MissingDependencyError
-from wfab.reference import evaluate
 
 VOXEL, BAND = 0.5, 3.0
 

@@ -2,7 +2,7 @@
 
 Usage: ``python run_cases.py CASES.json`` where the file holds ``[{"id", "argv", "env"}, ...]``. Prints one
 JSON line per case: ``{"id", "rc", "stdout", "stderr", "crash"}``; ``crash`` is the traceback of any exception that
-escaped ``wfab.cli.main`` (an untyped failure), else ``""``.
+escaped ``wfab.cli.commands.main`` (an untyped failure), else ``""``.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 Every case must end in its typed error: exit status 1, one line on stderr naming the error class and a
 fragment of the message, no exception escaping the CLI, and nothing left at (or beside) the output path.
 Start-up dominates, so the in-process cases run in one subprocess (``tests/corpus/run_cases.py`` calls
-``wfab.cli.main`` per case); a few run as real ``python -m wfab`` processes (exit status, stderr noise,
+``wfab.cli.commands.main`` per case); a few run as real ``python -m wfab`` processes (exit status, stderr noise,
 load timeout, read-only and full file systems in a private mount namespace).
 """
 

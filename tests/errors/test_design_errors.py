@@ -93,6 +93,6 @@ def test_design_file_errors(tmp_path):
 
 
 def wf_load(path):
-    from wfab.design_io import load_design
+    from wfab.design_files import load_design
 
     return load_design(path)

@@ -19,9 +19,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import wfab as wf
-from wfab.design_io import from_json, to_json
+from wfab.design_files import from_json, to_json
 from wfab.errors import WfabError
-from wfab.volumes import read_mesh, read_volume
+from wfab.sampled.volumes import read_mesh, read_volume
 
 EXAMPLES = int(os.environ.get("WFAB_FUZZ_EXAMPLES", "60"))
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
@@ -40,8 +40,8 @@ json_values = st.recursive(
 
 def loads_or_typed_error(document) -> None:
     """Load; a design that loads must also describe and evaluate itself without an untyped crash."""
-    from wfab.explain import info
-    from wfab.reference import evaluate
+    from wfab.analysis.reference import evaluate
+    from wfab.cli.explain import info
 
     try:
         design = from_json(document, "fuzz.json")

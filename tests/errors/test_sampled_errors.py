@@ -11,9 +11,9 @@ import warp as wp
 from pydicom.data import get_testdata_file
 
 import wfab as wf
-from wfab import sampled
+from wfab.design.ir import Node
 from wfab.errors import AttributeTypeError, DesignError, VolumeReadError
-from wfab.ir import Node
+from wfab.sampled import sources as sampled
 
 ROCKS = os.path.join(os.path.dirname(wp.__file__), "examples", "assets", "rocks.nvdb")
 

@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 import wfab as wf
-from wfab import models, resolver
-from wfab.defined import check_defined
 from wfab.errors import DesignError, OutOfRangeError, ResolutionError, UndefinedAttributeError
-from wfab.translation import translate
+from wfab.translation import library as models
+from wfab.translation import resolver
+from wfab.translation.defined import check_defined
+from wfab.translation.model import translate
 
 
 def _bar(low=65, high=85):

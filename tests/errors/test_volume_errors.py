@@ -12,7 +12,7 @@ from pydicom.data import get_testdata_file
 
 from wfab.errors import DesignError, MissingDependencyError, VolumeReadError
 from wfab.kernels.mesh_sdf import MeshSdf
-from wfab.volumes import (
+from wfab.sampled.volumes import (
     read_dicom,
     read_image_stack,
     read_mesh,
@@ -24,7 +24,7 @@ from wfab.volumes import (
     signed_distance_from_threshold,
     volume_from_array,
 )
-from wfab.volumes import vdb as vdb_module
+from wfab.sampled.volumes import vdb as vdb_module
 
 ROCKS = os.path.join(os.path.dirname(__import__("warp").__file__), "examples", "assets", "rocks.nvdb")
 NIFTI = os.path.join(os.path.dirname(__import__("nibabel").__file__), "tests", "data", "example4d.nii.gz")
@@ -140,7 +140,7 @@ def test_truncated_mesh_names_file(tmp_path, suffix):
 
 def test_mesh_without_colour():
     box = trimesh.creation.box()
-    from wfab.volumes import mesh_from_arrays
+    from wfab.sampled.volumes import mesh_from_arrays
 
     with pytest.raises(VolumeReadError, match="no vertex colours"):
         MeshSdf(mesh_from_arrays(box.vertices, box.faces), device="cpu").surface_color(np.zeros((1, 3)))

@@ -9,7 +9,7 @@ import trimesh
 
 import wfab as wf
 from wfab.kernels.mesh_sdf import MeshSdf
-from wfab.volumes import mesh_from_arrays
+from wfab.sampled.volumes import mesh_from_arrays
 
 pytestmark = pytest.mark.gpu
 

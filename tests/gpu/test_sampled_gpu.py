@@ -11,7 +11,7 @@ import warp as wp
 from pydicom.data import get_testdata_file
 
 import wfab as wf
-from wfab import sampled
+from wfab.sampled import sources as sampled
 
 pytestmark = pytest.mark.gpu
 ROCKS = os.path.join(os.path.dirname(wp.__file__), "examples", "assets", "rocks.nvdb")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import wfab as wf
-from wfab.resolver import resolve
+from wfab.translation.resolver import resolve
 
 pytestmark = pytest.mark.gpu
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import wfab as wf
-from wfab.reference import evaluate
+from wfab.analysis.reference import evaluate
 
 LEFT_ONLY, OVERLAP, RIGHT_ONLY, OUTSIDE = (-15, 0, 0), (0, 0, 0), (15, 0, 0), (0, 20, 0)
 POINTS = np.array([LEFT_ONLY, OVERLAP, RIGHT_ONLY, OUTSIDE], float)
@@ -131,7 +131,7 @@ def test_dog_bone_availability():
 
 def test_value_edits_do_not_recompile():
     from wfab.kernels.launch import compiled
-    from wfab.sampling import attribute_requests
+    from wfab.kernels.sampling import attribute_requests
 
     a = wf.sphere(3.0).with_attribute("shore_hardness", 60.0 + wf.X)
     b = wf.sphere(4.5).with_attribute("shore_hardness", 70.0 + wf.X)

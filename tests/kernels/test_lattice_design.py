@@ -6,6 +6,7 @@ import pytest
 from scipy.integrate import quad
 
 import wfab as wf
+from wfab.analysis.reference import Reference, evaluate
 from wfab.errors import DesignError
 from wfab.lattices import (
     coefficients,
@@ -17,7 +18,6 @@ from wfab.lattices import (
     relative_density_for_modulus,
 )
 from wfab.lattices.cellmap import reference_cell_map
-from wfab.reference import Reference, evaluate
 
 BODY = wf.box((40.0, 20.0, 20.0))
 CELL = 5.0 + 3.0 * wf.smoothstep(-20.0, 20.0, wf.X) + 0.05 * wf.Y  # 5 -> 8 mm along x, a little along y

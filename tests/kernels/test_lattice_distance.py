@@ -11,11 +11,11 @@ import pytest
 from scipy.spatial import cKDTree
 
 import wfab as wf
-from wfab.geometry import Shape
+from wfab.analysis.reference import Reference
+from wfab.design.geometry import Shape
+from wfab.design.primitives import primitive_node
 from wfab.lattices import families, family, lattice
 from wfab.lattices.cellmap import reference_cell_map
-from wfab.primitives import primitive_node
-from wfab.reference import Reference
 
 CELL = 10.0
 GRID = 112

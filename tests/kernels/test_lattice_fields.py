@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import wfab as wf
+from wfab.analysis.reference import evaluate
 from wfab.lattices import families, family, lattice_for_density
-from wfab.reference import evaluate
 
 CELL = 6.0
 BODY = wf.box((4.5 * CELL, 2.5 * CELL, 2.5 * CELL))

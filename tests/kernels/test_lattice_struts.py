@@ -9,10 +9,10 @@ import pytest
 from scipy.spatial import Voronoi, cKDTree
 
 import wfab as wf
-from wfab.geometry import Shape
+from wfab.design.geometry import Shape
+from wfab.design.primitives import primitive_node
 from wfab.lattices import families, family
 from wfab.lattices.tables import density_table
-from wfab.primitives import primitive_node
 
 STRUTS = families("strut")
 

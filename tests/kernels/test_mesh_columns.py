@@ -6,7 +6,7 @@ import pytest
 import trimesh
 
 import wfab as wf
-from wfab.reference import evaluate
+from wfab.analysis.reference import evaluate
 
 
 def grid_points(grid):

@@ -12,7 +12,7 @@ import warp as wp
 import wfab as wf
 from wfab.kernels import mesh_tiles
 from wfab.kernels.mesh_sdf import MeshSdf
-from wfab.volumes import mesh_from_arrays, read_mesh
+from wfab.sampled.volumes import mesh_from_arrays, read_mesh
 
 RADIUS = 10.0
 
@@ -282,7 +282,7 @@ def test_saturating_depth_field_bounds_the_band_and_keeps_values(capsule):
                                   lambda m: m.scale(1.5).offset(-0.5)], ids=["offset", "blend", "scaled-inset"])
 def test_tile_lists_cover_the_band_that_margins_widen(capsule, make):
     from wfab.kernels.codegen import lower
-    from wfab.mesh_grid import number_of
+    from wfab.sampled.mesh_slabs import number_of
 
     design = make(wf.mesh(capsule))
     program = lower(design.node, [], grid_mode=True)

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 import wfab as wf
+from wfab.analysis.reference import evaluate as evaluate_reference
+from wfab.design.geometry import root_node
+from wfab.design.primitives import UNBOUNDED, Primitive, primitive, primitives
 from wfab.errors import DesignError
-from wfab.geometry import root_node
-from wfab.primitives import UNBOUNDED, Primitive, primitive, primitives
-from wfab.reference import evaluate as evaluate_reference
 
 # The toy: a regular octahedron of "radius" r (distance bound, exact on the faces' normals), one registration.
 octahedron = wf.register_primitive(Primitive(
@@ -47,7 +47,7 @@ def test_toy_primitive_compiles_and_round_trips(tmp_path):
     part = octahedron(2.0).with_attribute("volume_fractions", wf.fractions(vero=1.0))
     manifest = wf.compile(part, "inkjet", tmp_path / "out", coarse=True, device="cpu", gcvf=False)
     assert manifest.data["voxels"]["inside"] > 0
-    from wfab.design_io import from_json, to_json
+    from wfab.design_files import from_json, to_json
 
     assert from_json(to_json(part)).key == part.key
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import wfab as wf
-from wfab.reference import evaluate
+from wfab.analysis.reference import evaluate
 
 PRIMITIVES = {
     "sphere": wf.sphere(5.0),

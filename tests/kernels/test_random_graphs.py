@@ -1,5 +1,5 @@
 """Differential testing: random design graphs evaluate the same in generated Warp kernels (CPU) and in the
-numpy reference (:mod:`wfab.reference`).
+numpy reference (:mod:`wfab.analysis.reference`).
 
 A kernel compile costs seconds, and numbers are kernel inputs, so the graphs come from a few random
 *structures* (ops, resolvers, attribute kinds, translation models, sampled fields) each instantiated with many
@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 
 import wfab as wf
-from wfab import resolver
-from wfab.reference import evaluate
+from wfab.analysis.reference import evaluate
+from wfab.translation import resolver
 
 GRAPHS = int(os.environ.get("WFAB_RANDOM_GRAPHS", "1000"))
 SEED = int(os.environ.get("WFAB_RANDOM_SEED", "2026"))
@@ -139,7 +139,7 @@ def _binary(recipe: Recipe, parts: list, rng: np.random.Generator):
 
 
 def attribute_names(design) -> list[str]:
-    from wfab.analysis import attribute_catalog
+    from wfab.analysis.catalog import attribute_catalog
 
     present = attribute_catalog(design.node)
     return [name for name in ("shore_hardness", "volume_fractions") if any(k.startswith(name + ":") for k in present)]
@@ -170,7 +170,7 @@ def kernel_source_key(design, names: list[str]) -> str:
     """The generated module's source hash for this design (its Warp kernel's identity)."""
     from wfab.kernels.launch import compiled
     from wfab.kernels.module_cache import source_key
-    from wfab.sampling import attribute_requests
+    from wfab.kernels.sampling import attribute_requests
 
     return source_key(compiled(design.node, attribute_requests(design, names)).source)
 

@@ -14,11 +14,11 @@ import warp as wp
 from pydicom.data import get_testdata_file
 
 import wfab as wf
-from wfab import sampled
+from wfab.analysis.reference import evaluate
 from wfab.kernels.launch import compiled
-from wfab.reference import evaluate
-from wfab.sampling import attribute_requests
-from wfab.volumes import read_dicom, read_nifti, read_nvdb
+from wfab.kernels.sampling import attribute_requests
+from wfab.sampled import sources as sampled
+from wfab.sampled.volumes import read_dicom, read_nifti, read_nvdb
 
 ROCKS = os.path.join(os.path.dirname(wp.__file__), "examples", "assets", "rocks.nvdb")
 NIFTI = os.path.join(os.path.dirname(__import__("nibabel").__file__), "tests", "data", "anatomical.nii")

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 import wfab as wf
-from wfab.calibration.tables import AxisSpec
-from wfab.reference import evaluate
-from wfab.table_nd import LookupNDModel, TableND, lookupnd
+from wfab.analysis.reference import evaluate
+from wfab.translation.calibration.tables import AxisSpec
+from wfab.translation.table_nd import LookupNDModel, TableND, lookupnd
 
 AXES = (AxisSpec("a", "", 0.0, 10.0, 6), AxisSpec("b", "", 1.0, 100.0, 5, "log10"), AxisSpec("c", "", -1.0, 1.0, 3))
 

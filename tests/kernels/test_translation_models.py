@@ -6,14 +6,15 @@ import numpy as np
 import pytest
 
 import wfab as wf
-from wfab import models, resolver
-from wfab.calibration.tables import Table1D
+from wfab.analysis.reference import evaluate
 from wfab.kernels.launch import compiled
-from wfab.models_builtin import j750_shore_model
-from wfab.models_kinds import Lookup1DModel
-from wfab.reference import evaluate
-from wfab.sampling import attribute_requests
-from wfab.translation import split_key, translate
+from wfab.kernels.sampling import attribute_requests
+from wfab.translation import library as models
+from wfab.translation import resolver
+from wfab.translation.builtin import j750_shore_model
+from wfab.translation.calibration.tables import Table1D
+from wfab.translation.kinds import Lookup1DModel
+from wfab.translation.model import split_key, translate
 
 RNG = np.random.default_rng(4)
 SCALAR_RANGES = {"shore_hardness": (30.0, 100.0), "temperature": (195.0, 245.0), "density": (0.35, 1.2),
@@ -176,7 +177,7 @@ def test_new_calibration_values_reuse_the_generated_kernel():
     base = j750_shore_model()
     import dataclasses
 
-    from wfab.calibration.shore_j750 import load_j750_shore_fit
+    from wfab.translation.calibration.shore_j750 import load_j750_shore_fit
 
     changed = dataclasses.replace(load_j750_shore_fit(), coefficients=tuple(c * 1.01 for c in fit["coefficients"]))
     other = j750_shore_model(changed)
@@ -186,7 +187,7 @@ def test_new_calibration_values_reuse_the_generated_kernel():
     sources = [compiled(d.node, attribute_requests(d, ["volume_fractions"])).source for d in (first, second)]
     assert sources[0] == sources[1]
     table_model = models.get("j750_modulus_toughness")
-    from wfab.models_builtin import j750_modulus_toughness_model
+    from wfab.translation.builtin import j750_modulus_toughness_model
 
     scaled = dataclasses.replace(table_model.table, values=np.clip(table_model.table.values * 0.9, 0, 1))
     gauge = wf.box(10.0).with_attribute("modulus", 10.0).with_attribute("toughness", 1.0)

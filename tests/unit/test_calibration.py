@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wfab.calibration import foaming, modulus_toughness, radiodensity, shore_j750
-from wfab.calibration.table_files import (
+from wfab.errors import DesignError, DesignFileError, OutOfRangeError
+from wfab.translation.calibration import foaming, modulus_toughness, radiodensity, shore_j750
+from wfab.translation.calibration.table_files import (
     load_polynomial_fit,
     load_table1d,
     load_table2d,
@@ -18,8 +19,7 @@ from wfab.calibration.table_files import (
     save_table1d,
     save_table2d,
 )
-from wfab.calibration.tables import AxisSpec, Table1D, Table2D
-from wfab.errors import DesignError, DesignFileError, OutOfRangeError
+from wfab.translation.calibration.tables import AxisSpec, Table1D, Table2D
 
 DATA = Path(shore_j750.__file__).parent / "data"
 

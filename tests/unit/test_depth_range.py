@@ -1,11 +1,11 @@
-"""The saturation depth of fields of D (wfab.depth_range): where a graded attribute stops depending on D."""
+"""The saturation depth of fields of D (wfab.analysis.depth_range): where a graded attribute stops depending on D."""
 
 import math
 
 import pytest
 
 import wfab as wf
-from wfab.depth_range import RELATIVE_MARGIN, saturation_depth
+from wfab.analysis.depth_range import RELATIVE_MARGIN, saturation_depth
 
 BOX = ((-8.0, -8.0, -23.0), (8.0, 8.0, 23.0))
 

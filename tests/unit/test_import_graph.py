@@ -114,3 +114,70 @@ def test_modules_are_small(package):
     big = {name: n for name, path in modules().items() if package_of(name) == package
            and (n := len(path.read_text().splitlines())) > MAX_LINES}
     assert not big, big
+
+
+# The stages of wfab/, bottom to top: a module may import its own stage and those below it, never one above.
+LAYERS = (
+    ("wfab.errors", "wfab.progress", "wfab.native_output", "wfab.start_up"),  # what every stage uses
+    ("wfab.design",),       # the language: node graph, fields, attributes, primitives, geometry
+    ("wfab.analysis",),     # what kernels and the oracle need to know of a design
+    ("wfab.translation",),  # models, tables, resolver, calibration
+    ("wfab.sampled",),      # volumes, image stacks and meshes as geometry and attributes
+    ("wfab.lattices",),     # field-driven lattices (graded by translation tables)
+    ("wfab.design_files",),  # design files of every kind: .py, .json, meshes, volumes
+    ("wfab.cli", "wfab.__main__"),
+)
+# The language and its analysis are plain Python and numpy: no Warp code, no compiler, no viewer. The stages
+# that lower their ops to Warp code (translation, sampled data, lattices) may use wfab.kernels.
+WITHOUT_KERNELS = ("wfab.design", "wfab.analysis")
+OUTSIDE = ("wfab.compilers", "wfab.viewer")
+ALLOWED = {("wfab.sampled.sources", "wfab.compilers.shared.colour_icc")}  # colour-managed image stacks (ICC)
+
+
+def layer_of(module: str) -> int | None:
+    for index, prefixes in enumerate(LAYERS):
+        if any(module == p or module.startswith(p + ".") for p in prefixes):
+            return index
+    return None
+
+
+def layer_offences() -> list[str]:
+    offences = []
+    for module, targets in graph().items():
+        own = layer_of(module)
+        for target in sorted(targets):
+            if (module, target) in ALLOWED:
+                continue
+            other = layer_of(target)
+            if own is not None and other is not None and other > own:
+                offences.append(f"{module} -> {target} (a stage above)")
+            elif own is not None and own < len(LAYERS) - 1 and target.startswith(OUTSIDE):
+                offences.append(f"{module} -> {target} (compilers and the viewer build on wfab, not under it)")
+            elif module.startswith(WITHOUT_KERNELS) and target.startswith("wfab.kernels"):
+                offences.append(f"{module} -> {target} (the language does not depend on Warp code)")
+            elif own is None and other == len(LAYERS) - 1:
+                offences.append(f"{module} -> {target} (only the command line imports the command line)")
+    return offences
+
+
+def test_stages_import_only_downwards():
+    assert not layer_offences(), "\n".join(layer_offences())
+
+
+def test_every_wfab_module_belongs_to_a_stage():
+    stray = [m for m in modules() if m.startswith("wfab.") and package_of(m) == "wfab" and m != "wfab"
+             and layer_of(m) is None]
+    assert not stray, f"modules of wfab/ outside the stages of LAYERS: {stray}"
+
+
+def test_the_layer_rule_catches_an_upward_import(monkeypatch):
+    real = graph()
+    monkeypatch.setitem(globals(), "graph", lambda: {**real, "wfab.design.fields": {"wfab.translation.model"}})
+    assert any("wfab.design.fields -> wfab.translation.model" in o for o in layer_offences())
+
+
+def test_stage_packages_say_what_they_hold():
+    for folder in sorted((ROOT / "wfab").iterdir()):
+        if (folder / "__init__.py").exists():
+            doc = ast.get_docstring(ast.parse((folder / "__init__.py").read_text()))
+            assert doc and len(doc.split(".")[0]) > 20, f"{folder.name}/__init__.py needs a line saying what it holds"

@@ -7,8 +7,8 @@ import sys
 import pytest
 
 import wfab as wf
-from wfab.design_io import from_json, load_design, save_design, to_json
-from wfab.ir import OPS, Node
+from wfab.design.ir import OPS, Node
+from wfab.design_files import from_json, load_design, save_design, to_json
 
 
 def sample_design():

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import wfab as wf
-from wfab import models, resolver
-from wfab.models_kinds import ExpressionModel
+from wfab.translation import library as models
+from wfab.translation import resolver
+from wfab.translation.kinds import ExpressionModel
 
 
 def _bar():

@@ -14,7 +14,7 @@ from pydicom.data import get_testdata_file
 from pydicom.dataset import Dataset, FileMetaDataset
 from pydicom.uid import CTImageStorage, ExplicitVRLittleEndian, generate_uid
 
-from wfab.volumes import (
+from wfab.sampled.volumes import (
     read_dicom,
     read_image_stack,
     read_nifti,

@@ -22,8 +22,8 @@ from viewer_browser import (
 )
 
 import wfab as wf
-from wfab.design_io import load_design
-from wfab.lowering import resolve_for
+from wfab.design_files import load_design
+from wfab.translation.resolver import resolve_for
 
 DESIGN = """import wfab as wf
 # Shore 60 on the surface, 4 Shore A harder per mm of depth (to 80 at the mid-plane, 5 mm deep)

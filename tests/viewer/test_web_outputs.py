@@ -20,7 +20,7 @@ from viewer_browser import (
 
 from wfab.cli import main
 from wfab.compilers.base import compile_design
-from wfab.design_io import load_design
+from wfab.design_files import load_design
 
 TWO_LAYERS = """import wfab as wf
 lower = wf.box((30, 12, 2)).translate((0, 0, -1)).with_attribute("volume_fractions", wf.fractions(vero=1.0))

@@ -13,13 +13,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..analysis import attribute_catalog
+from wfab.analysis.catalog import attribute_catalog
+from wfab.analysis.reference import Reference
+from wfab.design.fields import as_field
+from wfab.design.geometry import Shape, root_node
+from wfab.design.ir import Node
+from wfab.design.primitives import primitive_node
+
 from ..errors import DesignError
-from ..fields import as_field
-from ..geometry import Shape, root_node
-from ..ir import Node
-from ..primitives import primitive_node
-from ..reference import Reference
 from .family import NETWORK, SHEET, STRUTS, TPMS, family
 from .inputs import bind_inputs, input_names
 from .op import OP

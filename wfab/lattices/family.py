@@ -23,8 +23,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from types import ModuleType
 
+from wfab.design.primitives import UNBOUNDED, Primitive, register_primitive
+
 from ..errors import DesignError
-from ..primitives import UNBOUNDED, Primitive, register_primitive
 from .reference import NETWORK, SHEET, STRUT, STRUTS, TPMS, uniform_reference
 
 

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..fields import Field
-from ..ir import Node
-from ..requests import AttrRequest
+from wfab.analysis.requests import AttrRequest
+from wfab.design.fields import Field
+from wfab.design.ir import Node
 
 UNBOUND = -1
 

@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..extensions import register_geometry_op
-from ..ir import Node, register_op
+from wfab.design.extensions import register_geometry_op
+from wfab.design.ir import Node, register_op
+
 from .cellmap import lower_cell_map, reference_cell_map
 from .family import family
 from .inputs import lower_body, reference_body

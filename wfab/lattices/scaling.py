@@ -17,13 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..attributes import declare_attribute
-from ..calibration.tables import Table1D
+from wfab.design.attributes import declare_attribute
+from wfab.design.fields import Field, as_field, clamp
+from wfab.design.geometry import Shape
+from wfab.translation.calibration.tables import Table1D
+from wfab.translation.kinds import ExpressionModel
+from wfab.translation.table_ops import lookup1d
+
 from ..errors import DesignError
-from ..fields import Field, as_field, clamp
-from ..geometry import Shape
-from ..models_kinds import ExpressionModel
-from ..table_ops import lookup1d
 from .design import lattice
 from .family import NETWORK, SHEET, STRUTS, TPMS, family
 from .tables import density_table
