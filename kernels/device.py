@@ -9,6 +9,8 @@ import warp as wp
 from wfab.errors import PlanError
 from wfab.native_output import native_stderr_without
 
+from .compile_cache import keep_precompiled_header
+
 wp.config.quiet = True
 _INIT_LOCK = threading.Lock()
 _INITIALISED = False
@@ -22,6 +24,7 @@ def init_warp() -> None:
         if not _INITIALISED:
             with native_stderr_without(_DRIVER_MISSING):
                 wp.init()
+            keep_precompiled_header()
             _INITIALISED = True
 
 

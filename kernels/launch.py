@@ -1,13 +1,21 @@
-"""Launching generated kernels: a compiled design evaluates points or grid slabs on a Warp device."""
+"""Launching generated kernels: a compiled design evaluates points or grid slabs on a Warp device.
+
+Each of a design's kernels (points, CUDA grid, CPU rows) is a Warp module of its own, compiled when first
+needed on a device: a CPU grid job compiles only the row kernel, a probe only the point kernel, and never
+the kernel of the other device (before, the three compiled together, about three times the work). Grid
+jobs start the kernel's compile in the background while the first slab prepares its inputs (a mesh's
+column rays compile and run meanwhile), so two cores compile at once.
+"""
 
 from __future__ import annotations
 
 import threading
+from concurrent.futures import Future
 
 import numpy as np
 import warp as wp
 
-from wfab.ir import Node
+from wfab.design.ir import Node
 
 from .codegen import AttrRequest, Program, lower
 from .device import init_warp
@@ -30,6 +38,20 @@ def render_row_kernel(program: Program) -> str:
     return source[len(header):]
 
 
+KERNEL_DECORATOR = "@wp.kernel\n"
+OWN_MODULE_DECORATOR = '@wp.kernel(enable_backward=False, module="unique")\n'
+
+
+def with_own_modules(source: str) -> str:
+    """Generated module source whose kernels are each a Warp module of their own (compiled on demand)."""
+    return source.replace(KERNEL_DECORATOR, OWN_MODULE_DECORATOR)
+
+
+def grid_kernel_name(device: str) -> str:
+    """The kernel a grid slab runs on ``device``: rows on the CPU, one thread per voxel elsewhere."""
+    return "sample_rows" if device == "cpu" else "sample_grid"
+
+
 def _wrap(array: np.ndarray, dtype, device: str):
     if device == "cpu":
         return wp.array(array, dtype=dtype, device="cpu", copy=False)
@@ -47,8 +69,10 @@ class CompiledDesign:
         grid = lower(root, self.requests, grid_mode=True)
         # grids keep their own lowering where it differs (per-slab inputs, or band-limited mesh distances)
         self.grid_program: Program = grid if grid.slab_providers or grid.lines != self.program.lines else self.program
-        self.source = render_module(self.program, self.grid_program) + render_row_kernel(self.grid_program)
+        self.source = with_own_modules(render_module(self.program, self.grid_program)
+                                       + render_row_kernel(self.grid_program))
         self.module = load_generated(self.source)
+        self._loads: dict[tuple[str, str], Future] = {}
         self.params = np.asarray(self.program.params or [0.0], dtype=np.float32)
         self.width = sum(r.width for r in self.requests)
         self._device_params: dict[str, wp.array] = {}
@@ -59,8 +83,28 @@ class CompiledDesign:
         with self._lock:
             if device not in self._device_params:
                 self._device_params[device] = wp.array(self.params, dtype=wp.float32, device=device)
-                wp.load_module(self.module, device=device)
             return self._device_params[device]
+
+    def start_loading(self, name: str, device: str) -> Future:
+        """Compile (or load from Warp's cache) kernel ``name`` for ``device`` in a background thread, once."""
+        with self._lock:
+            key = (name, device)
+            if key not in self._loads:
+                future: Future = Future()
+                self._loads[key] = future
+                thread = threading.Thread(target=_load_into, args=(future, getattr(self.module, name), device),
+                                          name=f"wfab-load-{name}", daemon=True)
+                thread.start()
+            return self._loads[key]
+
+    def kernel(self, name: str, device: str):
+        """Kernel ``name``, loaded on ``device`` (waits for a compile under way)."""
+        return self.start_loading(name, device).result()
+
+    def prepare_grid(self, device: str) -> None:
+        """Upload the parameters and start loading the grid kernel of ``device`` (slabs wait for it)."""
+        self.params_on(device)
+        self.start_loading(grid_kernel_name(device), device)
 
     def inputs_on(self, device: str, program: Program | None = None) -> list:
         """Launch values of a program's extra inputs (sampled data) on ``device``."""
@@ -80,7 +124,7 @@ class CompiledDesign:
         params = self.params_on(device)
         outs = [_wrap(a, t, device) for a, t in ((sdf, wp.float32), (values, wp.float32), (defined, wp.uint8))]
         pts = wp.array(np.ascontiguousarray(points, np.float32), dtype=wp.vec3, device=device)
-        wp.launch(self.module.sample_points, dim=n, inputs=[pts, params, *outs, *self.inputs_on(device)],
+        wp.launch(self.kernel("sample_points", device), dim=n, inputs=[pts, params, *outs, *self.inputs_on(device)],
                   device=device)
         if device != "cpu":
             sdf, values, defined = (o.numpy() for o in outs)
@@ -97,13 +141,23 @@ class CompiledDesign:
         inputs = [*self.inputs_on(device, self.grid_program),
                   *slab_inputs(self.grid_program, device, origin, spacing, z0, shape)]
         head = [wp.vec3(*origin), wp.vec3(*spacing), int(z0), params, *outs]
+        kernel = self.kernel(grid_kernel_name(device), device)
         if device == "cpu":
-            wp.launch(self.module.sample_rows, dim=(nz, ny), inputs=[*head, int(nx), *inputs], device=device)
+            wp.launch(kernel, dim=(nz, ny), inputs=[*head, int(nx), *inputs], device=device)
         else:
-            wp.launch(self.module.sample_grid, dim=(nz, ny, nx), inputs=[*head, *inputs], device=device)
+            wp.launch(kernel, dim=(nz, ny, nx), inputs=[*head, *inputs], device=device)
         if device != "cpu":
             sdf, values, defined = (o.numpy() for o in outs)
         return sdf, values, defined
+
+
+def _load_into(future: Future, kernel, device: str) -> None:
+    try:
+        wp.load_module(kernel.module, device=device)
+    except BaseException as error:  # handed to the thread that launches the kernel
+        future.set_exception(error)
+    else:
+        future.set_result(kernel)
 
 
 def slab_inputs(program: Program, device: str, origin, spacing, z0: int, shape) -> list:

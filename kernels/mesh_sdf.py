@@ -10,7 +10,7 @@
 * :meth:`MeshSdf.surface_color` - RGBA at the nearest surface point (vertex colours interpolated
   barycentrically, face colours, or a texture sampled bilinearly at the interpolated UV).
 
-Grids follow :mod:`wfab.volumes.volume_data`: arrays ``(nz, ny, nx)``, voxel (i, j, k) centre at
+Grids follow :mod:`wfab.sampled.volumes.volume_data`: arrays ``(nz, ny, nx)``, voxel (i, j, k) centre at
 ``origin + (i, j, k) * spacing`` mm. Negative is inside.
 """
 
@@ -24,7 +24,7 @@ import warp as wp
 
 from wfab.errors import PlanError, VolumeReadError
 from wfab.kernels.mesh_tiles import MeshFaces, build_tiles, corner_faces, face_planes, mesh_tile_distance
-from wfab.volumes.mesh_reader import MeshData, read_mesh
+from wfab.sampled.volumes.mesh_reader import MeshData, read_mesh
 
 wp.config.quiet = True
 wp.set_module_options({"enable_backward": False})
@@ -47,7 +47,7 @@ def closest_query(mesh: wp.uint64, point: wp.vec3, max_distance: float, method: 
     return wp.mesh_query_point_sign_parity(mesh, point, max_distance, 3, 0.1)
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False, module="unique")
 def _signed_distance_kernel(mesh: wp.uint64, points: wp.array(dtype=wp.vec3), max_distance: float,
                             method: int, distance: wp.array(dtype=wp.float32),
                             face: wp.array(dtype=wp.int32), bary: wp.array(dtype=wp.vec2)):
@@ -65,7 +65,7 @@ def _signed_distance_kernel(mesh: wp.uint64, points: wp.array(dtype=wp.vec3), ma
         bary[tid] = wp.vec2(0.0, 0.0)
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False, module="unique")
 def _cast_columns_kernel(mesh: wp.uint64, origin: wp.vec3, spacing: wp.vec3, jitter: wp.vec2, ray_start_z: float,
                          ray_length: float, max_crossings: int, record: int, offsets: wp.array(dtype=wp.int32),
                          counts: wp.array2d(dtype=wp.int32), heights: wp.array(dtype=wp.float32),
@@ -100,7 +100,7 @@ def _cast_columns_kernel(mesh: wp.uint64, origin: wp.vec3, spacing: wp.vec3, jit
         counts[j, i] = crossings
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False, module="unique")
 def _fill_columns_kernel(offsets: wp.array(dtype=wp.int32), heights: wp.array(dtype=wp.float32),
                          ups: wp.array(dtype=wp.int8), origin: wp.vec3, spacing: wp.vec3, k_start: int, rule: int,
                          inside: wp.array3d(dtype=wp.int8)):
@@ -122,7 +122,7 @@ def _fill_columns_kernel(offsets: wp.array(dtype=wp.int32), heights: wp.array(dt
         inside[k, j, i] = wp.int8(state)
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False, module="unique")
 def _band_distance_kernel(mesh: wp.uint64, faces: MeshFaces, origin: wp.vec3, spacing: wp.vec3, k_start: int,
                           band: float,
                           inside: wp.array3d(dtype=wp.int8), tiles: wp.array4d(dtype=wp.float32), dims: wp.vec3i,
@@ -199,7 +199,7 @@ class MeshSdf:
 
     @classmethod
     def from_file(cls, path, device=None, assume_units: str = "mm") -> MeshSdf:
-        """Read a mesh file (see :func:`wfab.volumes.mesh_reader.read_mesh`) and build its BVH."""
+        """Read a mesh file (see :func:`wfab.sampled.volumes.mesh_reader.read_mesh`) and build its BVH."""
         return cls(read_mesh(path, assume_units=assume_units), device)
 
     def closest_points(self, points_mm: np.ndarray, sign: str = "winding",

@@ -10,9 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wfab.analysis.requests import AttrRequest, attribute_requests
+from wfab.design.geometry import root_node
 from wfab.errors import DesignError
-from wfab.geometry import root_node
-from wfab.requests import AttrRequest, attribute_requests
 
 from .device import resolve_device
 from .grid import Grid, LayerGrid
@@ -115,7 +115,7 @@ def sample_grid(design, grid: Grid | None = None, attributes: Sequence[str] | No
     device = resolve_device(device)
     nx, ny, nz = grid.shape
     slabs = SlabPlan(nz, slab_layers or slab_layers_for(grid, bytes_per_voxel(program)))
-    program.params_on(device)
+    program.prepare_grid(device)
 
     def run(z0: int, layers: int) -> GridSlab:
         sdf, values, defined = program.run_grid(grid.origin, grid.voxel, z0, (layers, ny, nx), device)
@@ -152,7 +152,7 @@ def sample_layers(design, layers: LayerGrid, attributes: Sequence[str] | None = 
     program = compiled(root_node(design), requests)
     device = resolve_device(device)
     nx, ny = layers.shape_xy
-    program.params_on(device)
+    program.prepare_grid(device)
 
     def run(index: int, _count: int) -> LayerSample:
         grid = layers.as_voxel_grid(index)
