@@ -27,7 +27,11 @@ from wfab.kernels.allocate.diffusion_scan import ALL_STAGES, CHECK_STAGE, SCAN_S
 BAR_SLAB = (16, 354, 2362)
 """16 layers of the calibration bar (100 x 30 mm at the J750's 600 x 300 dpi)."""
 
-METHODS = ("stochastic", "error-diffusion", "blue-noise")
+METHODS = {"stochastic": ("stochastic", {}),
+           "error-diffusion 1 thread": ("error-diffusion", {"schedule": "sequential"}),
+           "error-diffusion 2 threads": ("error-diffusion", {"schedule": "pipelined", "threads": 2}),
+           "blue-noise": ("blue-noise", {})}
+"""Rows of the table: (method, options); the two error-diffusion schedules give the same labels (checked)."""
 
 
 def gradient_bar(shape: tuple[int, int, int], body: str = "box") -> tuple[np.ndarray, np.ndarray]:
@@ -59,10 +63,12 @@ def window_error(labels: np.ndarray, requested: np.ndarray, inside: np.ndarray,
 
 
 def run(
-    method: str, fractions_d: list, inside_d: list, shape, slab: int, device: str
+    method: str, fractions_d: list, inside_d: list, shape, slab: int, device: str, **options
 ) -> tuple[np.ndarray, float]:
     """Labels the bar slab by slab on the device; returns labels and seconds of allocation."""
-    alloc = make_allocator(method, shape, 2, seed=1, device=device)
+    if device != "cpu" and options.get("schedule") in ("sequential", "pipelined"):
+        options = {}  # the device's own schedule
+    alloc = make_allocator(method, shape, 2, seed=1, device=device, **options)
     warm = make_allocator(method, (2, 8, 8), 2, seed=1, device=device)
     warm.allocate(np.full((2, 8, 8, 2), 0.5, np.float32), np.ones((2, 8, 8), np.uint8), 0)
     outs = [wp.empty(f.shape[:3], dtype=wp.uint8, device=device) for f in fractions_d]
@@ -82,7 +88,7 @@ def diffusion_budget(fractions: np.ndarray, inside: np.ndarray, slab: int, repea
     fractions, inside = np.resize(fractions, (*shape, 2)), np.resize(inside, shape)
     runs = {"check": CHECK_STAGE, "check+scan": CHECK_STAGE | SCAN_STAGE, "all": ALL_STAGES, "all+tiles": ALL_STAGES}
     best = dict.fromkeys(runs, float("inf"))
-    alloc = make_allocator("error-diffusion", shape, 2, seed=1, device="cpu", validate=False)
+    alloc = make_allocator("error-diffusion", shape, 2, seed=1, device="cpu", validate=False, schedule="sequential")
     for _ in range(repeat):
         for name, stages in runs.items():
             alloc.stages = ALL_STAGES
@@ -117,17 +123,22 @@ def main() -> None:
         wp.array(inside[z : z + args.slab], device=args.device) for z in range(0, shape[0], args.slab)
     ]
     print(f"gradient bar {shape} (z, y, x), {np.prod(shape) / 1e6:.2f} Mvoxels, device {args.device}")
-    print(f"{'method':16s} {'MAE 8x8x8':>10s} {'MAE 8x8x1':>10s} {'fraction':>9s} {'Mvox/s':>9s} {'wall s':>8s} "
+    print(f"{'method':26s} {'MAE 8x8x8':>10s} {'MAE 8x8x1':>10s} {'fraction':>9s} {'Mvox/s':>9s} {'wall s':>8s} "
           f"{'cpu s':>8s} {'ns/vox cpu':>10s}  load")
-    for method in METHODS:
-        labels, seconds, cpu = run(method, fractions_d, inside_d, shape, args.slab, args.device)
+    diffused = []
+    for name, (method, options) in METHODS.items():
+        labels, seconds, cpu = run(method, fractions_d, inside_d, shape, args.slab, args.device, **options)
+        if method == "error-diffusion":
+            diffused.append(labels)
         print(
-            f"{method:16s} {window_error(labels, fractions[..., 0], inside, (8, 8, 8)):10.4f} "
+            f"{name:26s} {window_error(labels, fractions[..., 0], inside, (8, 8, 8)):10.4f} "
             f"{window_error(labels, fractions[..., 0], inside, (1, 8, 8)):10.4f} "
             f"{(labels == 1)[inside == 1].mean() - fractions[..., 0][inside == 1].mean():+9.5f} "
             f"{np.prod(shape) / seconds / 1e6:9.2f} {seconds:8.3f} {cpu:8.3f} {1e9 * cpu / np.prod(shape):10.1f}  "
             f"{load_average()}"
         )
+    if not np.array_equal(*diffused):
+        raise SystemExit("the error-diffusion schedules gave different labels")
     print(f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
     if args.device == "cpu":
         budget = diffusion_budget(fractions, inside, args.slab, args.repeat)

@@ -6,8 +6,13 @@ wall and process CPU seconds, samples/s, bytes written, peak RSS and the load av
 then the stages (``*_thread_s`` summed over threads, ``*_s`` wall) and the fidelity per material.
 ``--cli`` runs each job as ``wfab compile`` in a fresh process (start-up and kernel load included);
 ``--direct`` runs the inkjet compiler's single-process pipeline without the resumable z-range records.
+``--cli --baseline /tmp/base-site`` alternates each job between that installed wfab (``PYTHONPATH``, run from
+a folder outside the checkout) and this checkout, prints per job the child's wall, CPU seconds, thread
+nanoseconds per voxel (kernel, allocation, encode from the manifest) and peak RSS, then the new/old ratios
+of the medians with the load average, and checks that both wrote the same slice bytes.
 Usage: python bench/bench_inkjet.py [--dither stochastic,blue-noise,error-diffusion] [--device cpu|cuda]
-       [--size 100,30,10] [--shape box|ellipsoid] [--intent shore|fractions] [--cli] [--repeat N]
+       [--size 100,30,10] [--shape box|ellipsoid] [--intent shore|fractions] [--cli [--baseline SITE]]
+       [--repeat N]
 The thin-slab fidelity case: --size 100,30,1 --dither error-diffusion.
 The paper's largest job: --size 159,131,169 --shape ellipsoid --device cuda (3.6e10 voxels).
 """
@@ -15,13 +20,17 @@ The paper's largest job: --size 159,131,169 --shape ellipsoid --device cuda (3.6
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
+import os
 import shutil
+import statistics
 import subprocess
 import sys
+import time
 from pathlib import Path
 
-from budget import Run, folder_bytes, stage_table
+from budget import Run, folder_bytes, load_average, stage_table
 
 import wfab as wf
 
@@ -62,15 +71,66 @@ def compile_in_process(args, design, dither: str, out: Path) -> dict:
         return compiler.run(plan, out).to_dict()
 
 
-def compile_with_cli(args, dither: str, out: Path) -> dict:
-    """``wfab compile`` of the Shore bar's design file in a fresh process; returns its manifest."""
+def compile_with_cli(args, dither: str, out: Path, site: str | None = None) -> tuple[dict, dict]:
+    """``wfab compile`` of the Shore bar's design file in a fresh process (the wfab installed at ``site`` when
+    given, else this checkout); returns its manifest and the child's wall, CPU seconds and peak RSS."""
     design_file = Path(args.out) / "bench_design.py"
     design_file.write_text(DESIGN_FILE.format(size=tuple(float(v) for v in args.size.split(",")), shape=args.shape))
     command = [sys.executable, "-m", "wfab", "compile", str(design_file), "--target", "inkjet", "-o", str(out),
                "--force", "--quiet", "--set", f"dither={dither}", "--set", f"device={args.device}",
                "--set", "gcvf=false", "--set", f"fidelity={str(not args.no_fidelity).lower()}"]
-    subprocess.run(command, check=True)
-    return json.loads((out / "manifest.json").read_text())
+    env = dict(os.environ, PYTHONPATH=site) if site else None
+    started = time.perf_counter()
+    child = subprocess.Popen(command, env=env, cwd=Path(args.out) if site else None, stdout=subprocess.DEVNULL)
+    _, status, usage = os.wait4(child.pid, 0)
+    wall = time.perf_counter() - started
+    if status != 0:
+        raise SystemExit(f"wfab compile ({site or 'checkout'}) failed with status {status}")
+    budget = {"wall": wall, "cpu": usage.ru_utime + usage.ru_stime, "rss_mib": usage.ru_maxrss / 1024}
+    return json.loads((out / "manifest.json").read_text()), budget
+
+
+def slice_digest(out: Path) -> str:
+    """SHA-256 over the slice PNGs' names and bytes, in name order."""
+    digest = hashlib.sha256()
+    for path in sorted(out.glob("*.png")):
+        digest.update(path.name.encode() + path.read_bytes())
+    return digest.hexdigest()
+
+
+def thread_ns_per_voxel(manifest: dict) -> dict[str, float]:
+    """The manifest's kernel, allocation and encode thread seconds, in nanoseconds per grid voxel."""
+    voxels, timings = manifest["voxels"]["grid"], manifest["timings"]
+    stages = {"kernel": "kernel_thread_s", "allocate": "allocate_thread_s", "encode": "encode_thread_s"}
+    return {name: 1e9 * timings.get(key, 0.0) / voxels for name, key in stages.items()}
+
+
+def compare_with_baseline(args) -> None:
+    """Alternates baseline and checkout per job; prints each run and the medians' ratios."""
+    small = argparse.Namespace(**{**vars(args), "size": "4,3,1"})
+    for dither in args.dither.split(","):  # untimed: both versions' kernels compiled and cached
+        for name, site in (("old", args.baseline), ("new", None)):
+            compile_with_cli(small, dither, Path(args.out) / f"warm-{name}", site)
+    for dither in args.dither.split(","):
+        runs: dict[str, list[dict]] = {"old": [], "new": []}
+        digests = set()
+        for _ in range(args.repeat):
+            for name, site in (("old", args.baseline), ("new", None)):
+                out = Path(args.out) / f"{dither}-{name}"
+                load = load_average()
+                manifest, budget = compile_with_cli(args, dither, out, site)
+                ns = thread_ns_per_voxel(manifest)
+                runs[name].append({**budget, **ns})
+                digests.add(slice_digest(out))
+                print(f"{dither:16s} {name}  wall {budget['wall']:6.2f} s  cpu {budget['cpu']:6.2f} s  "
+                      f"thread ns/voxel " + " ".join(f"{k} {v:5.1f}" for k, v in ns.items())
+                      + f"  peak RSS {budget['rss_mib']:.0f} MiB  {load} -> {load_average()}", flush=True)
+                if not args.keep:
+                    shutil.rmtree(out, ignore_errors=True)
+        ratios = {key: statistics.median(r[key] for r in runs["new"]) / max(statistics.median(r[key] for r in
+                  runs["old"]), 1e-9) for key in runs["new"][0]}
+        print(f"{dither:16s} new/old medians: " + "  ".join(f"{k} {v:.3f}" for k, v in ratios.items())
+              + f"  slices {'identical' if len(digests) == 1 else 'DIFFER'}  ({load_average()})", flush=True)
 
 
 def report(dither: str, args, manifest: dict, run: Run, out: Path) -> None:
@@ -97,6 +157,7 @@ def parse() -> argparse.Namespace:
     parser.add_argument("--intent", default="shore", choices=["fractions", "shore"],
                         help="Shore hardness translated in the kernel (the calibration bar), or fractions authored")
     parser.add_argument("--cli", action="store_true", help="run `wfab compile` in a fresh process per job")
+    parser.add_argument("--baseline", help="with --cli: a site folder of the landed wfab to alternate with")
     parser.add_argument("--repeat", type=int, default=1)
     parser.add_argument("--direct", action="store_true",
                         help="run the inkjet compiler's single-process pipeline (no resumable z-range records)")
@@ -107,16 +168,20 @@ def main() -> None:
     args = parse()
     if args.cli and args.intent != "shore":
         raise SystemExit("--cli benchmarks the Shore bar's design file only (--intent shore)")
+    if args.baseline and not args.cli:
+        raise SystemExit("--baseline runs the CLI (add --cli)")
     make = gradient_body if args.intent == "fractions" else shore_body
     design = make(tuple(float(v) for v in args.size.split(",")), args.shape)
     Path(args.out).mkdir(parents=True, exist_ok=True)
     wf.compile(design, "inkjet", Path(args.out) / "warm", coarse=True, device=args.device, gcvf=False,
                force=True)  # compiles the kernels (cached on disk for --cli too)
+    if args.baseline:
+        return compare_with_baseline(args)
     for dither in args.dither.split(",") * args.repeat:
         out = Path(args.out) / dither
         with Run() as run:
-            manifest = compile_with_cli(args, dither, out) if args.cli else compile_in_process(args, design, dither,
-                                                                                                out)
+            manifest = compile_with_cli(args, dither, out)[0] if args.cli else compile_in_process(args, design,
+                                                                                                   dither, out)
         report(dither, args, manifest, run, out)
         if not args.keep:
             shutil.rmtree(out, ignore_errors=True)

@@ -21,7 +21,7 @@ from wfab.compilers.shared.fidelity import FidelityAccumulator, format_report
 from wfab.errors import PlanError
 from wfab.kernels.allocate import make_allocator
 from wfab.kernels.schedule import SlabPlan, run_slabs
-from wfab.sampling import require_defined
+from wfab.translation.defined import require_defined
 
 UNDEFINED_LABEL = 255
 SLAB_BUDGET_BYTES = {"cpu": 24 << 20, "cuda": 768 << 20}
@@ -109,8 +109,9 @@ class VoxelRun:
         self.color_fidelity = color_fidelity(plan) if plan.color and plan.options.fidelity else None
         self.allocator = None
         if plan.options.dither == "error-diffusion":
+            threads = getattr(plan.options, "workers", None)  # None: the allocator's default (cores, at most 2)
             self.allocator = make_allocator("error-diffusion", (nz, ny, nx), len(names), plan.options.seed,
-                                            plan.device, validate=False)
+                                            plan.device, validate=False, threads=threads)
         self.timings = {"kernel_thread_s": 0.0, "allocate_s": 0.0, "allocate_thread_s": 0.0, "fidelity_s": 0.0}
         self.inside_voxels = 0
 
@@ -145,14 +146,16 @@ class VoxelRun:
     def _allocate(self, output) -> tuple[np.ndarray, np.ndarray | None]:
         """Error diffusion of a slab the kernel marked inside (label 1): its labels, and their counts per
         fidelity tile where the report is kept (the allocator counts as it goes)."""
-        tick, thread_tick = time.perf_counter(), time.thread_time()  # the CPU allocator runs on this thread
+        tick, thread_tick = time.perf_counter(), time.thread_time()
+        helpers = self.allocator.helper_seconds  # the pipelined CPU scan's threads besides this one
         inside = (output.labels == 1).view(np.uint8)
         if self.fidelity is not None:
             labels, realised = self.allocator.allocate_counting(output.fractions, inside, output.z0, self.tile)
         else:
             labels, realised = self.allocator.allocate(output.fractions, inside, output.z0), None
         self.timings["allocate_s"] += time.perf_counter() - tick
-        self.timings["allocate_thread_s"] += time.thread_time() - thread_tick
+        helpers = self.allocator.helper_seconds - helpers
+        self.timings["allocate_thread_s"] += time.thread_time() - thread_tick + helpers
         return labels, realised
 
     def _check_defined(self, output) -> None:

@@ -64,6 +64,21 @@ def carries_pending(carry: wp.array2d(dtype=wp.int32)) -> int:
 
 
 @wp.func
+def carries_pending_from(carry: wp.array2d(dtype=wp.int32), first_row: int, fy: int) -> int:
+    """1 when some row carry of scan rows ``[first_row, ny)`` is not zero (rows in scan order: y reversed
+    when ``fy`` is 1); the rows before it are not read (the layer above may be writing them)."""
+    ny = carry.shape[0]
+    for r in range(first_row, ny):
+        y = r
+        if fy == 1:
+            y = ny - 1 - r
+        for m in range(carry.shape[1]):
+            if carry[y, m] != 0:
+                return 1
+    return 0
+
+
+@wp.func
 def pass_on_empty_row_carries(counts: wp.array(dtype=wp.int32), carry: wp.array2d(dtype=wp.int32)):
     """Carries of empty rows (``counts[y] == 0``) move on to the next non-empty row (after the last one: back
     to it); in an empty layer they all wait in row 0."""

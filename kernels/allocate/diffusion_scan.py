@@ -30,6 +30,7 @@ import warp as wp
 
 from wfab.kernels.allocate.diffusion_carries import (
     carries_pending,
+    carries_pending_from,
     carry_uncovered,
     move_carries,
     spread_row_carry,
@@ -371,14 +372,18 @@ def slab_scan_kernel(materials: int) -> wp.Kernel:
                      carry: wp.array2d(dtype=wp.int32), counts: wp.array(dtype=wp.int32),
                      labels: wp.array(dtype=wp.uint8), hashes: wp.array(dtype=wp.uint32),
                      realised: wp.array(dtype=wp.int64), window: int, nx: int, z0: int, grid_layers: int,
-                     jitter: int, stages: int):
-        """Every layer of the slab starting at global layer z0, on one thread (``stages``: ALL_STAGES, or a
-        subset for profiling, which leaves meaningless labels)."""
+                     jitter: int, stages: int, layer_begin: int, layer_end: int, row_begin: int, row_end: int,
+                     carries: int):
+        """Scan rows ``[row_begin, row_end)`` of slab layers ``[layer_begin, layer_end)`` (slab starting at global
+        layer z0), on one thread: the whole slab is (0, layers, 0, ny); a band of one layer continues where the
+        band before it stopped. ``carries`` 0: the caller knows no row carry is pending at the layer's start (the
+        layer may then run while the one below is still being scanned). ``stages``: ALL_STAGES, or a subset for
+        profiling, which leaves meaningless labels."""
         ny = carry.shape[0]
         tiles_y = (ny + window - 1) / wp.max(window, 1)
         tiles_x = (nx + window - 1) / wp.max(window, 1)
         layers = inside.shape[0] / (ny * nx)
-        for lz in range(layers):
+        for lz in range(layer_begin, layer_end):
             z = z0 + lz
             fy = (z >> 1) & 1
             layer_start = lz * ny * nx
@@ -386,17 +391,20 @@ def slab_scan_kernel(materials: int) -> wp.Kernel:
             if lz + 1 < layers:
                 next_start = layer_start + ny * nx
             spread = wp.int32(0)
-            if stages & CHECK_STAGE != 0:
-                if lz == 0:
-                    carry_uncovered(inside, depth, down_scalar, carry, layer_start, ny, nx)
-                spread = carries_pending(carry)
-                if spread == 1:
-                    move_carries(inside, counts, carry, layer_start, nx)
-            if stages & PUSH_STAGE != 0:
+            if stages & CHECK_STAGE != 0 and carries == 1:
+                if row_begin > 0:  # a later band: the rows still to scan hold their carries of the layer's start
+                    spread = carries_pending_from(carry, row_begin, fy)
+                else:
+                    if lz == 0:
+                        carry_uncovered(inside, depth, down_scalar, carry, layer_start, ny, nx)
+                    spread = carries_pending(carry)
+                    if spread == 1:
+                        move_carries(inside, counts, carry, layer_start, nx)
+            if stages & PUSH_STAGE != 0 and row_begin == 0:
                 push_first_row(inside, incoming, down, layer_start, nx, scan_flip(0, ny, fy),
                                wp.where(ny > 1, scan_flip(1, ny, fy), -1), z & 1, fy)
             if stages & SCAN_STAGE != 0:
-                for r in range(ny):
+                for r in range(row_begin, row_end):
                     y = scan_flip(r, ny, fy)
                     if spread == 1:
                         spread_row_carry(inside, counts, carry, incoming_scalar, layer_start, nx, y,

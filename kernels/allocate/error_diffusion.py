@@ -22,8 +22,10 @@ Exactness and parallelism:
   the in-layer scan pushes error forward. Integer sums do not depend on order, so the two schedules give
   the same labels: on CUDA a parallel push-down pass, a row pass for the carries and a wavefront (voxel
   (p, r) of a layer at step p + 2 r, lag-2 parallel Floyd–Steinberg) with integer atomics, one layer's
-  launches replayed as a graph; on the CPU one thread per slab with the push-down fused into the scan
-  (:mod:`diffusion_scan`). The integer rules both use are in :mod:`diffusion_rules`.
+  launches replayed as a graph; on the CPU the push-down fused into a scan in row order
+  (:mod:`diffusion_scan`), on one thread per slab or with each pair of layers of the same row order on two
+  threads, the second a band of rows behind the first (:mod:`diffusion_pipeline`). The integer rules all use
+  are in :mod:`diffusion_rules`.
 - Against worms and layer-to-layer structure, the scan orientation cycles with the global layer
   (x flipped on odd z, y flipped when z & 2) and a small seeded jitter perturbs the decision only.
 - The state carried from one layer to the next (downward error, depth in the body, row carries) is kept
@@ -34,11 +36,14 @@ Axes: ``fractions[z, y, x, m]``; rows of a layer run along x.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import warp as wp
 
 from wfab.errors import PlanError
 from wfab.kernels.allocate.diffusion_carries import pass_on_empty_row_carries
+from wfab.kernels.allocate.diffusion_pipeline import MAX_USEFUL_THREADS, LayerPipeline
 from wfab.kernels.allocate.diffusion_rules import (
     DOWN_UNIT,
     ONE,
@@ -297,27 +302,44 @@ def diffuse_wavefront_step(fractions: wp.array4d(dtype=wp.float32), inside: wp.a
         diffuse_voxel(fractions, inside, depth, incoming, down, carry, labels, lz, z, left, p, r, seed, jitter)
 
 
+SCAN_RANGE_PARAM = 18
+"""Index of the CPU kernel's first range parameter (layer_begin, layer_end, row_begin, row_end, carries)."""
+
+
 class ErrorDiffusionAllocator(Allocator):
     """Structured dithering; slabs must arrive in order z0 = 0, nz0, nz0 + nz1, ... (any sizes).
 
     Args:
         jitter: Amplitude of the seeded decision jitter, as a fraction of one voxel (0 disables).
-        schedule: "sequential" (one thread a slab), "wavefront" (parallel rows) or "auto" (CPU sequential,
-            CUDA wavefront). All schedules give identical labels.
+        schedule: "sequential" (one thread a slab), "pipelined" (CPU: pairs of layers on two threads, the
+            second a band of rows behind), "wavefront" (parallel rows) or "auto" (CPU pipelined where more
+            than one thread is allowed, else sequential; CUDA wavefront). All schedules give identical labels.
+        threads: CPU threads of the pipelined schedule (None: the cores, at most 2, the most that helps).
+        band_rows: Rows per band of the pipelined schedule (None: about a 24th of a layer, at least 8).
     """
 
     method = "error-diffusion"
+    SCHEDULES = ("auto", "sequential", "pipelined", "wavefront")
 
     def __init__(self, grid_shape, n_materials, seed=0, device=None, validate=True, jitter: float = 0.05,
-                 schedule: str = "auto"):
+                 schedule: str = "auto", threads: int | None = None, band_rows: int | None = None):
         super().__init__(grid_shape, n_materials, seed, device, validate)
-        if not 0.0 <= jitter <= 0.5 or schedule not in ("auto", "sequential", "wavefront"):
+        if not 0.0 <= jitter <= 0.5 or schedule not in self.SCHEDULES:
             raise PlanError(f"bad error-diffusion options jitter={jitter!r}, schedule={schedule!r}",
-                            self.where, "jitter lies in [0, 0.5]; schedule is auto, sequential or wavefront")
+                            self.where, f"jitter lies in [0, 0.5]; schedule is one of {', '.join(self.SCHEDULES)}")
+        if (threads is not None and int(threads) < 1) or (band_rows is not None and int(band_rows) < 1):
+            raise PlanError(f"bad error-diffusion options threads={threads!r}, band_rows={band_rows!r}", self.where,
+                            "threads and band_rows are at least 1 (or None for the defaults)")
         self.jitter_q16 = int(round(jitter * ONE))
+        self.threads = int(threads) if threads is not None else min(os.cpu_count() or 1, MAX_USEFUL_THREADS)
         if schedule == "auto":
-            schedule = "wavefront" if self.device.is_cuda else "sequential"
+            schedule = "wavefront" if self.device.is_cuda else "pipelined" if self.threads > 1 else "sequential"
+        if schedule == "pipelined" and self.device.is_cuda:
+            raise PlanError("the pipelined error-diffusion schedule runs on the CPU", self.where,
+                            "use schedule='wavefront' (or 'auto') on CUDA")
         self.schedule = schedule
+        self.band_rows = int(band_rows) if band_rows is not None else max(8, -(-self.grid_shape[1] // 24))
+        self.helper_seconds = 0.0  # CPU seconds of the pipelined schedule's threads besides the caller's
         _, ny, nx = self.grid_shape
         k, device = self.n_materials, self.device
         self._down = wp.zeros((ny, nx, k), dtype=wp.int32, device=device)
@@ -330,7 +352,9 @@ class ErrorDiffusionAllocator(Allocator):
         self._window = 0
         self._tile_counts = None
         self._hashes = None
-        self.stages = ALL_STAGES  # the sequential kernel's stages (a subset only to profile them)
+        self.stages = ALL_STAGES  # the CPU kernel's stages (a subset only to profile them)
+        self._rings = None
+        self.pipeline = LayerPipeline  # runs the pipelined schedule's bands (another order only to test it)
 
     def reset(self) -> None:
         """Forgets the carried error, so the next slab must start at z0 = 0 again."""
@@ -365,7 +389,7 @@ class ErrorDiffusionAllocator(Allocator):
         window = self._window
         tiles = (nz, -(-ny // window), -(-nx // window), self.n_materials) if window else (1, 1, 1, 1)
         realised = wp.zeros(tiles, dtype=wp.int64, device=self.device)
-        if self.schedule == "sequential":
+        if self.schedule in ("sequential", "pipelined"):
             self._scan(slab, labels, realised, window)
         else:
             self._wavefront(slab, labels)
@@ -375,18 +399,46 @@ class ErrorDiffusionAllocator(Allocator):
         self.next_z0 = slab.z0 + nz
 
     def _scan(self, slab: Slab, labels: wp.array, realised: wp.array, window: int) -> None:
-        """The whole slab in one launch of the sequential kernel (flat views of every array)."""
-        k = self.n_materials
-        ints, floats = wp.types.vector(length=k, dtype=wp.int32), wp.types.vector(length=k, dtype=wp.float32)
+        """The slab by the CPU kernel (flat views of every array): in one launch (sequential), or in bands of
+        rows on the pipeline's threads."""
         out = labels if labels.is_contiguous else wp.empty(labels.shape, dtype=wp.uint8, device=self.device)
-        state = [self._incoming.view(ints).flatten(), self._down.view(ints).flatten(), self._incoming.flatten(),
-                 self._down.flatten(), self._carry, self._rows]
-        wp.launch(slab_scan_kernel(k), dim=1, device=self.device, inputs=[
-            slab.fractions.contiguous().view(floats).flatten(), slab.inside.contiguous().flatten(),
-            self._depth.flatten(), *state, out.flatten(), self._column_hashes(), realised.flatten(), window,
-            slab.shape[2], slab.z0, self.grid_shape[0], self.jitter_q16, self.stages])
+        nz = slab.shape[0]
+        if self.schedule == "sequential" or self.threads == 1 or nz == 1:
+            self._scan_launch(slab, out, realised, window, self._incoming).launch()
+        else:
+            launches = [self._scan_launch(slab, out, realised, window, ring) for ring in self._ring_buffers()]
+
+            def scan(layer: int, r0: int, r1: int, carries: int, thread: int) -> None:
+                launch = launches[thread]
+                for index, value in enumerate((layer, layer + 1, r0, r1, carries)):
+                    launch.set_param_at_index(SCAN_RANGE_PARAM + index, value)
+                launch.launch()
+
+            pipeline = self.pipeline(scan, self.threads, self.band_rows)
+            self.helper_seconds += pipeline.run(slab.inside.numpy(), slab.z0)
         if out is not labels:
             wp.copy(labels, out)
+
+    def _scan_launch(self, slab: Slab, out: wp.array, realised: wp.array, window: int, ring: wp.array) -> wp.Launch:
+        """The CPU kernel's launch over the whole slab, recorded (its layer and row range can be changed)."""
+        k = self.n_materials
+        ints, floats = wp.types.vector(length=k, dtype=wp.int32), wp.types.vector(length=k, dtype=wp.float32)
+        state = [ring.view(ints).flatten(), self._down.view(ints).flatten(), ring.flatten(), self._down.flatten(),
+                 self._carry, self._rows]
+        nz, ny, nx = slab.shape
+        return wp.launch(slab_scan_kernel(k), dim=1, device=self.device, record_cmd=True, inputs=[
+            slab.fractions.contiguous().view(floats).flatten(), slab.inside.contiguous().flatten(),
+            self._depth.flatten(), *state, out.flatten(), self._column_hashes(), realised.flatten(), window,
+            nx, slab.z0, self.grid_shape[0], self.jitter_q16, self.stages, 0, nz, 0, ny, 1])
+
+    def _ring_buffers(self) -> tuple[wp.array, ...]:
+        """Each pipeline thread's ring of four rows of error in flight (thread 0 uses ``_incoming``)."""
+        if self._rings is None or len(self._rings) != self.threads:
+            _, _, nx = self.grid_shape
+            extra = tuple(wp.zeros((4, nx, self.n_materials), dtype=wp.int32, device=self.device)
+                          for _ in range(self.threads - 1))
+            self._rings = (self._incoming, *extra)  # a tuple: the carried state is the allocator's wp.arrays only
+        return self._rings
 
     def _column_hashes(self) -> wp.array:
         """The voxel hash over (seed, x, y) of every column (flat), made once per allocator."""
