@@ -9,11 +9,14 @@ tools ``T<n>`` with a purge line.
 
 from __future__ import annotations
 
+import bisect
 import math
+from dataclasses import dataclass
 from typing import TextIO
 
 import numpy as np
 
+from .formatting import move_lines, travel_lines
 from .profiles import MexProfile
 
 PURGE_Y = 3.0  # mm (bed coordinates): the purge line's y, along the front edge
@@ -32,10 +35,16 @@ class GcodeWriter:
         self.xy = np.zeros(2)
         self.retracted = False
         self.lines = 0
+        self.pending: list[str] = []  # text not yet written to the stream (see :meth:`flush`)
 
     def write(self, *lines: str) -> None:
-        self.stream.write("\n".join(lines) + "\n")
+        self.pending.append("\n".join(lines) + "\n")
         self.lines += len(lines)
+
+    def flush(self) -> None:
+        """Hand what was written so far to the stream (done at every layer change and by :meth:`end`)."""
+        self.stream.write("".join(self.pending))
+        self.pending = []
 
     def comment(self, text: str) -> None:
         self.write(*[f"; {line}" if line else ";" for line in text.splitlines()])
@@ -81,12 +90,14 @@ class GcodeWriter:
         self.write(*[self._fill(line) for line in self.profile.end_gcode])
         if not any(line.split(";")[0].strip().startswith("M104 S0") for line in self.profile.end_gcode):
             self.write("M104 S0", "M140 S0")
+        self.flush()
 
     def _fill(self, line: str) -> str:
         x, y, z = self.profile.bed_mm
         return line.replace("{bed_x}", f"{x:g}").replace("{bed_y}", f"{y:g}").replace("{bed_z}", f"{z:g}")
 
     def layer(self, index: int, z: float, height: float) -> None:
+        self.flush()
         self.z = float(z + self.offset[2])
         self.write(";LAYER_CHANGE", f";Z:{self.z:.3f}", f";HEIGHT:{height:.3f}", f"; layer {index}",
                    f"G1 Z{self.z:.3f} F{self.profile.speeds['z'] * 60:.0f}", "G92 E0")
@@ -129,24 +140,34 @@ class GcodeWriter:
         """Move to ``xy`` without extruding; returns the distance (mm). ``retract`` says whether to retract
         and hop (None: when longer than the profile's ``min_travel_mm``)."""
         distance = float(np.linalg.norm(np.asarray(xy) - self.xy))
-        p = self.profile
-        x, y = np.asarray(xy) + self.offset[:2]
-        travel_f = p.speeds["travel"] * 60
         if retract is None:
-            retract = distance > p.retraction.get("min_travel_mm", 0.0)
+            retract = distance > self.profile.retraction.get("min_travel_mm", 0.0)
+        x, y = np.asarray(xy) + self.offset[:2]
+        text, _ = travel_lines(np.array([x]), np.array([y]), self._travel_feed())
+        self.travel_line(text, xy, retract)
+        return distance
+
+    def _travel_feed(self) -> str:
+        return f" F{self.profile.speeds['travel'] * 60:.0f}"
+
+    def travel_line(self, line: str, xy: np.ndarray, retract: bool) -> None:
+        """A travel to ``xy`` whose ``G0`` line (newline included, :func:`~.formatting.travel_lines`) is
+        given; with ``retract``, retracted and hopped; no line when the nozzle is already there."""
+        p = self.profile
         if retract:
             hop = p.retraction.get("z_hop_mm", 0.0)
             self.retract()
             if hop > 0:
                 self.write(f"G1 Z{self.z + hop:.3f} F{p.speeds['z'] * 60:.0f}")
-            self.write(f"G0 X{x:.3f} Y{y:.3f} F{travel_f:.0f}")
+            self.pending.append(line)
+            self.lines += 1
             if hop > 0:
                 self.write(f"G1 Z{self.z:.3f} F{p.speeds['z'] * 60:.0f}")
-        elif distance > 0:
-            self.write(f"G0 X{x:.3f} Y{y:.3f} F{travel_f:.0f}")
+        elif xy[0] != self.xy[0] or xy[1] != self.xy[1]:
+            self.pending.append(line)
+            self.lines += 1
         self.feed = None
         self.xy = np.asarray(xy, float)
-        return distance
 
     def extrude(self, points: np.ndarray, e: np.ndarray, feed_mm_s,
                 before: dict[int, list[str]] | None = None) -> None:
@@ -158,20 +179,72 @@ class GcodeWriter:
             feed_mm_s: Feed rate (mm/s), one for all moves or one per move.
             before: Lines to write before move ``i`` (temperature or mixing changes).
         """
-        self.unretract()
-        xy = points[1:] + self.offset[:2]
-        before = before or {}
-        feeds = np.rint(np.broadcast_to(np.asarray(feed_mm_s, float), (len(xy),)) * 60).astype(np.int64)
         e = np.asarray(e, float)
-        values = e if self.profile.relative_e else self.e_total + np.cumsum(e)
-        self.e_total += float(e.sum())
+        moves = self.format_moves([points], e, np.broadcast_to(np.asarray(feed_mm_s, float), (len(e),)))
+        self.path_moves(moves, 0, before or {})
+
+    def format_moves(self, points: list[np.ndarray], e: np.ndarray, feed_mm_s: np.ndarray) -> FormattedMoves:
+        """The ``G1`` lines of several paths, formatted together (:func:`~.formatting.move_lines`), each path
+        as :meth:`extrude` writes it; :meth:`path_moves` writes them path by path, in this order.
+
+        Args:
+            points: Per path, its (m + 1, 2) vertices (mm), the first being where the nozzle is.
+            e: All paths' moves' filament lengths (mm), path after path.
+            feed_mm_s: Feed rate (mm/s) of every move.
+        """
+        counts = np.array([len(p) - 1 for p in points], np.int64)
+        firsts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+        xy = np.vstack([p[1:] for p in points]) + self.offset[:2] if len(points) else np.zeros((0, 2))
+        feeds = np.rint(np.asarray(feed_mm_s, float) * 60).astype(np.int64)
         changed = np.ones(len(xy), bool)
         changed[1:] = feeds[1:] != feeds[:-1]
-        out = []
-        for i, (x, y, value, f, new) in enumerate(zip(xy[:, 0].tolist(), xy[:, 1].tolist(), values.tolist(),
-                                                       feeds.tolist(), changed.tolist(), strict=True)):
-            if i in before:
-                out += before[i]
-            out.append(f"G1 X{x:.3f} Y{y:.3f} E{value:.5f} F{f}" if new else f"G1 X{x:.3f} Y{y:.3f} E{value:.5f}")
-        self.write(*out)
-        self.xy = np.asarray(points[-1], float)
+        changed[firsts[counts > 0]] = True
+        moves = FormattedMoves("", [0], firsts.tolist(), counts.tolist(), [p[-1] for p in points], e, xy, feeds,
+                               changed)
+        if self.profile.relative_e:
+            moves.text, at = move_lines(xy[:, 0], xy[:, 1], e, feeds, changed)
+            moves.at = at.tolist()
+        return moves
+
+    def path_moves(self, moves: FormattedMoves, k: int, before: dict[int, list[str]]) -> None:
+        """Path ``k`` of ``moves``, with ``before[i]`` written before its move ``i``."""
+        self.unretract()
+        first, count = moves.firsts[k], moves.counts[k]
+        text, at = moves.text, moves.at
+        if not self.profile.relative_e:  # absolute E counts on from what was extruded and retracted so far
+            part = slice(first, first + count)
+            text, at = move_lines(moves.xy[part, 0], moves.xy[part, 1], self.e_total + np.cumsum(moves.e[part]),
+                                  moves.feeds[part], moves.changed[part])
+            at, first = at.tolist(), 0
+            self.e_total += float(moves.e[part].sum())
+        cut = first
+        for i in sorted(before):
+            if i < count:
+                self.pending.append(text[at[cut]:at[first + i]])
+                self.write(*before[i])
+                cut = first + i
+        self.pending.append(text[at[cut]:at[first + count]] if count else "\n")  # (no moves: an empty line)
+        self.lines += count
+        self.xy = np.asarray(moves.ends[k], float)
+
+
+@dataclass
+class FormattedMoves:
+    """Paths' ``G1`` lines in one text: path ``k``'s moves are lines ``firsts[k]`` to ``firsts[k] + counts[k]``,
+    line ``i`` is ``text[at[i]:at[i + 1]]`` (relative E; with absolute E each path is formatted as it is
+    written); ``ends[k]`` is where path ``k`` leaves the nozzle."""
+
+    text: str
+    at: list[int]
+    firsts: list[int]
+    counts: list[int]
+    ends: list[np.ndarray]
+    e: np.ndarray
+    xy: np.ndarray
+    feeds: np.ndarray
+    changed: np.ndarray
+
+
+def lines_between(keys: list[int], low: int, high: int) -> list[int]:
+    """The sorted ``keys`` in ``[low, high)``."""
+    return keys[bisect.bisect_left(keys, low):bisect.bisect_left(keys, high)]
