@@ -25,11 +25,13 @@ import numpy as np
 import wfab as wf
 from wfab.compilers.contract import Compiler, Manifest, Progress, no_progress, register_compiler
 from wfab.compilers.staging import staged_output
+from wfab.design.geometry import root_node
 from wfab.errors import PlanError
-from wfab.geometry import root_node
 
 from .bands import BandField, band_order, connect_infill, filled, split_paths, travels_leaving_body
-from .gcode import GcodeWriter
+from .batch import accumulate, path_sums
+from .formatting import travel_lines
+from .gcode import GcodeWriter, lines_between
 from .layers import LayerFrame, planar_sdf
 from .mixing import MixingModel, normalised
 from .ordering import order_layer
@@ -168,6 +170,7 @@ class MexRun:
             report = self.report.to_dict(self.plan.profile.filament_area_mm2)
             check_realised(report, self.plan)
             self.writer.comment("wfab process report\n" + json.dumps(report, indent=1))
+            self.writer.flush()
         report["stage_seconds"] = {k: round(self.times[k], 3) for k in STAGES}
         report["wall_seconds"] = round(time.perf_counter() - started, 3)
         return report
@@ -497,35 +500,59 @@ class MexRun:
         height = float(plan.stack.height[layer])
         w.layer(layer, float(plan.stack.z_top[layer]), height)
         w.fan(self._fan(layer, bool(timeline["slowed"])))
+        if not moves:
+            return
+        formatted = w.format_moves([m.points for m in moves], *self._extrusion(moves, timeline["feeds"], height))
+        starts = np.array([m.points[0] for m in moves])
+        travels, at = travel_lines(*(starts + np.asarray(plan.offset[:2])).T, w._travel_feed())
+        keys = sorted(set(commands) | set(mixes))
+        retract, dwell = timeline["retract"].tolist(), timeline["dwell"]
         entry, feature = 0, None
-        for index, (m, feed) in enumerate(zip(moves, timeline["feeds"], strict=True)):
+        for index, m in enumerate(moves):
             if m.path.tool != self.tool:
                 self._tool_change(m.path.tool)
             if entry in commands:
                 w.temperature(commands[entry])
-            w.travel(m.points[0], bool(timeline["retract"][index]))
-            if timeline["dwell"][entry] > 0:
+            w.travel_line(travels[at[index]:at[index + 1]], starts[index], retract[index])
+            if dwell[entry] > 0:
                 w.retract()
-                w.write(f"G4 P{round(1000 * timeline['dwell'][entry])} ; the nozzle reaches the request")
+                w.write(f"G4 P{round(1000 * dwell[entry])} ; the nozzle reaches the request")
             width = m.path.width or plan.width
             if (m.path.kind, width) != feature:
                 w.feature(m.path.kind, width)
                 feature = (m.path.kind, width)
             if plan.fields.has_temperature and len(m.temperature):
                 w.write(f";REQUESTED_T:{float(m.temperature @ m.length) / max(float(m.length.sum()), 1e-9):.2f}")
-            area = bead_area(width, height) / plan.profile.filament_area_mm2
-            before = {i: [f"M104 S{commands[entry + 1 + i]:.1f}"] for i in range(len(m.length))
-                      if entry + 1 + i in commands}
-            self._mixing(entry, len(m.length), mixes, before)
-            e = m.length * area * m.flow
-            cap = plan.max_volumetric_speed / max(bead_area(width, height), 1e-9)
-            feeds = np.minimum(float(feed), cap / np.maximum(m.flow, 1e-9))  # guarantee the melt cap per move
-            self.report.time_s += float((m.length / feeds - m.length / float(feed)).sum())
-            self.report.max_volumetric = max(self.report.max_volumetric,
-                                             float((feeds * bead_area(width, height) * m.flow).max(initial=0)))
-            self.report.filament_mm += float(e.sum())
-            w.extrude(m.points, e, feeds, before)
-            entry += 1 + len(m.length)
+            count = len(m.length)
+            before = {}
+            if lines_between(keys, entry, entry + 1 + count):
+                before = {i: [f"M104 S{commands[entry + 1 + i]:.1f}"] for i in range(count)
+                          if entry + 1 + i in commands}
+                self._mixing(entry, count, mixes, before)
+            w.path_moves(formatted, index, before)
+            entry += 1 + count
+
+    def _extrusion(self, moves: list[PathMoves], path_feeds: np.ndarray, height: float) -> tuple[np.ndarray, ...]:
+        """Every move's filament (mm) and feed (mm/s, capped per move for the melt cap) over the layer, path
+        after path; the report's filament, time and melt figures are added path by path."""
+        plan = self.plan
+        counts = np.array([len(m.length) for m in moves])
+        widths = [m.path.width or plan.width for m in moves]
+        section = {width: bead_area(width, height) for width in set(widths)}
+        area = np.repeat([section[width] / plan.profile.filament_area_mm2 for width in widths], counts)
+        beads = np.repeat([section[width] for width in widths], counts)
+        cap = np.repeat([plan.max_volumetric_speed / max(section[width], 1e-9) for width in widths], counts)
+        length = np.concatenate([m.length for m in moves])
+        flow = np.concatenate([m.flow for m in moves])
+        feed = np.repeat(np.asarray(path_feeds, float), counts)
+        e = length * area * flow
+        feeds = np.minimum(feed, cap / np.maximum(flow, 1e-9))  # guarantee the melt cap per move
+        slower = length / feeds - length / feed
+        r = self.report
+        r.time_s = accumulate(r.time_s, path_sums(slower, counts))
+        r.max_volumetric = max(r.max_volumetric, float((feeds * beads * flow).max(initial=0)))
+        r.filament_mm = accumulate(r.filament_mm, path_sums(e, counts))
+        return e, feeds
 
     def _fan(self, layer: int, slowed: bool) -> float:
         fan = self.plan.profile.fan
