@@ -5,34 +5,42 @@
 
 from __future__ import annotations
 
+import importlib
 from contextlib import nullcontext
 from importlib.metadata import entry_points
 
 from wfab.errors import PlanError
 
-from . import builtin  # noqa: E402, F401, I001  (after the contract: the built-in compilers register themselves)
+from .builtin import BUILTIN
 from .contract import Compiler, Manifest, Plan, Progress, no_progress, register_compiler, registered
 
 __all__ = ["Compiler", "Manifest", "Plan", "Progress", "compile_design", "compiler_names", "get_compiler",
            "no_progress", "register_compiler"]
 
 
-def _load_builtin_and_plugins() -> None:
+def _load(name: str) -> None:
+    """Register target ``name``: import its built-in module, or load its ``wfab.compilers`` entry point."""
+    if name in registered():
+        return
+    if name in BUILTIN:
+        importlib.import_module(BUILTIN[name])
+        return
     for entry in entry_points(group="wfab.compilers"):
-        if entry.name not in registered():
+        if entry.name == name:
             register_compiler(entry.load())
 
 
 def compiler_names() -> list[str]:
-    _load_builtin_and_plugins()
-    return sorted(registered())
+    """Every target: built-in, registered in this process and entry points (none of them imported)."""
+    plugins = {entry.name for entry in entry_points(group="wfab.compilers")}
+    return sorted({*BUILTIN, *registered(), *plugins})
 
 
 def get_compiler(name: str) -> Compiler:
-    """The compiler registered as ``name``."""
-    _load_builtin_and_plugins()
+    """The compiler registered as ``name`` (its module imported on first use)."""
+    _load(name)
     if name not in registered():
-        raise PlanError(f"no compiler named {name!r}", hint=f"targets: {', '.join(sorted(registered())) or 'none'}")
+        raise PlanError(f"no compiler named {name!r}", hint=f"targets: {', '.join(compiler_names())}")
     return registered()[name]()
 
 

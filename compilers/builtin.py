@@ -1,8 +1,12 @@
-"""Imports the built-in compilers so that they register themselves."""
+"""The built-in compilers by target name: the module that registers each, imported when that target is used
+(a compile loads its own target's dependencies, not every target's)."""
 
-from wfab.compilers.fea import compiler as _fea  # noqa: F401
-from wfab.compilers.inkjet import compiler as _inkjet  # noqa: F401
-from wfab.compilers.mex import compiler as _mex  # noqa: F401
-from wfab.compilers.raster import compiler as _raster  # noqa: F401
-from wfab.compilers.slicer import compiler as _slicer  # noqa: F401
-from wfab.compilers.vdb import compiler as _vdb  # noqa: F401
+BUILTIN = {
+    "fea": "wfab.compilers.fea.compiler",
+    "inkjet": "wfab.compilers.inkjet.compiler",
+    "mex": "wfab.compilers.mex.compiler",
+    "orcaslicer": "wfab.compilers.slicer.compiler",
+    "prusaslicer": "wfab.compilers.slicer.compiler",
+    "raster": "wfab.compilers.raster.compiler",
+    "vdb": "wfab.compilers.vdb.compiler",
+}

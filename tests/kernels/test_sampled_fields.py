@@ -14,11 +14,12 @@ import warp as wp
 from pydicom.data import get_testdata_file
 
 import wfab as wf
+from wfab.analysis.catalog import attribute_catalog
 from wfab.analysis.reference import evaluate
 from wfab.kernels.launch import compiled
 from wfab.kernels.sampling import attribute_requests
 from wfab.sampled import sources as sampled
-from wfab.sampled.volumes import read_dicom, read_nifti, read_nvdb
+from wfab.sampled.volumes import mesh_from_arrays, read_dicom, read_nifti, read_nvdb
 
 ROCKS = os.path.join(os.path.dirname(wp.__file__), "examples", "assets", "rocks.nvdb")
 NIFTI = os.path.join(os.path.dirname(__import__("nibabel").__file__), "tests", "data", "anatomical.nii")
@@ -126,7 +127,7 @@ def test_openvdb_named_grids_become_attributes(tmp_path, rng):
                     "voxel=0.5", "radius=4", "center=(2,0,0)", "name=temperature", "-write", str(path)],
                    check=True)
     smoke = sampled.volume(path)
-    assert {"density:scalar", "temperature:scalar"} <= set(wf.analysis.attribute_catalog(smoke.node))
+    assert {"density:scalar", "temperature:scalar"} <= set(attribute_catalog(smoke.node))
     points = rng.uniform(-7, 8, size=(2000, 3))
     result = assert_kernel_matches_reference(smoke, points, ["density", "temperature"])
     # level sets: 0 on the sphere surfaces
@@ -233,7 +234,7 @@ def test_box_mesh_and_graded_attribute_of_distance(rng):
 
 def test_mesh_with_small_hole_keeps_its_sign(icosphere, rng):
     faces = icosphere.faces[np.linalg.norm(icosphere.triangles_center - [0, 0, 10], axis=1) > 1.2]
-    holed = sampled.mesh(wf.volumes.mesh_from_arrays(icosphere.vertices, faces))
+    holed = sampled.mesh(mesh_from_arrays(icosphere.vertices, faces))
     points = rng.uniform(-8.5, 8.5, size=(2000, 3))
     points = points[np.linalg.norm(points, axis=1) < 8.5]
     assert np.all(wf.sample(holed, points, [], device="cpu").sdf < 0)

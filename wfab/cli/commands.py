@@ -16,8 +16,6 @@ import time
 import warnings
 from contextlib import contextmanager
 
-import numpy as np
-
 from wfab import start_up
 from wfab.cli.options import parse_vector, target_in
 from wfab.errors import WfabError
@@ -45,8 +43,9 @@ DESIGN_HELP = ("design file: a .py file that sets `design = ...` (it is run: loa
                "or a saved .json design (never runs code)")
 
 
-def build_parser(target: str | None = None) -> argparse.ArgumentParser:
-    """The parser; with ``target`` the compile command also takes that target's own flags."""
+def build_parser(target: str | None = None, compiling: bool = True) -> argparse.ArgumentParser:
+    """The parser; with ``target`` the compile command also takes that target's own flags. ``compiling=False``
+    (any other command) leaves the compilers unimported: their flags and names are only needed to compile."""
     parser = argparse.ArgumentParser(prog="wfab", description="Compile heterogeneous 3D-printing designs.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -83,7 +82,8 @@ def build_parser(target: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--allow-empty", action="store_true", help="write the output even when the design holds nothing")
     p.add_argument("--allow-open-mesh", action="store_true",
                    help="compile a mesh that is open and encloses no volume (e.g. a single triangle)")
-    _add_target_flags(p, target)
+    if compiling:
+        _add_target_flags(p, target)
 
     p = sub.add_parser("send", help="stream a G-code file to a printer over a serial port")
     p.add_argument("gcode")
@@ -129,6 +129,8 @@ def _cmd_info(args) -> int:
 
 
 def _cmd_sample(args) -> int:
+    import numpy as np
+
     from wfab.analysis.catalog import attribute_catalog
     from wfab.design_files import load_design
     from wfab.kernels.sampling import sample
@@ -317,7 +319,8 @@ def _quiet_third_party() -> None:
 
 def main(argv: list[str] | None = None) -> int:
     argv = _join_negative_vectors(sys.argv[1:] if argv is None else list(argv))
-    args = build_parser(target_in(argv) if "compile" in argv else None).parse_args(argv)
+    compiling = "compile" in argv
+    args = build_parser(target_in(argv) if compiling else None, compiling).parse_args(argv)
     if not args.debug:
         _quiet_third_party()
     start_up.release()  # from here each command handles Ctrl-C itself
