@@ -10,7 +10,7 @@ import pytest
 from wfab.errors import DesignError
 from wfab.translation.calibration.mechanics import homogenise, load_mechanics
 
-FORWARD = Path(__file__).resolve().parents[2] / "wfab" / "calibration" / "data" / "j750_modulus_toughness_forward.json"
+FORWARD = Path(__file__).resolve().parents[2] / "wfab/translation/calibration/data/j750_modulus_toughness_forward.json"
 RNG = np.random.default_rng(7)
 
 

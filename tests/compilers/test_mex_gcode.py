@@ -168,7 +168,7 @@ def test_extrusion_equals_length_times_section_times_flow(bar):
     assert program.relative_e
     filament = json.loads((PROFILES / "generic_marlin.json").read_text())["filament_mm"]
     area_filament = math.pi * filament ** 2 / 4
-    table = np.loadtxt(ROOT / "wfab" / "calibration" / "data" / "tpu_temperature_to_flow.csv", delimiter=",",
+    table = np.loadtxt(ROOT / "wfab/translation/calibration/data/tpu_temperature_to_flow.csv", delimiter=",",
                        comments="#", skiprows=9)
     nozzle = nozzle_at_moves(program)
     picked = [(m, t) for m, t in zip(program.moves, nozzle, strict=True)

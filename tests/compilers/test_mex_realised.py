@@ -95,7 +95,7 @@ def test_flow_follows_the_modelled_nozzle_not_the_request(bar):
     """The bead is sized for the plastic that comes out: E per mm follows the calibration's flow at the
     temperature the nozzle is at (here: the replay's slower nozzle), within what the lag between models allows."""
     _, played, requested, _ = bar
-    flow_table = np.loadtxt(ROOT / "wfab" / "calibration" / "data" / "tpu_temperature_to_flow.csv", delimiter=",",
+    flow_table = np.loadtxt(ROOT / "wfab/translation/calibration/data/tpu_temperature_to_flow.csv", delimiter=",",
                             comments="#", skiprows=9)
     per_mm = played.e / played.length
     section = (0.45 - 0.2) * 0.2 + math.pi * 0.2 ** 2 / 4
