@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from types import ModuleType
 
 from wfab.analysis.requests import AttrRequest
-from wfab.design.conflict_rules import resolver_for
+from wfab.design.conflict_rules import conflict_rule_for
 from wfab.design.ir import Node
 from wfab.design.primitives import is_primitive, primitive
 from wfab.errors import DesignError
@@ -279,7 +279,7 @@ class Lowering:
             sources = results[:1] if node.op == "difference" else results
             candidates = [r[1][key] for r in sources if key in r[1]]
             name, type_ = key.split(":")
-            kind, custom = resolver_for(table, name, type_)
+            kind, custom = conflict_rule_for(table, name, type_)
             custom_node = node.children[count + custom] if kind == "custom" else None
             value = self.resolve(key, kind, custom_node, candidates)
             if node.op != "union":

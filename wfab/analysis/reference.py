@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wfab.design.conflict_rules import resolver_for
+from wfab.design.conflict_rules import conflict_rule_for
 from wfab.design.extensions import expression_references, geometry_references
 from wfab.design.fields import Field, fraction_materials
 from wfab.design.geometry import root_node
@@ -122,7 +122,7 @@ class Reference:
             if not candidates:
                 continue
             name, type_ = key.split(":")
-            kind, custom = resolver_for(table, name, type_)
+            kind, custom = conflict_rule_for(table, name, type_)
             vals, defined = self.resolve(key, kind, node.children[count + custom] if kind == "custom" else None,
                                          candidates)
             values[key] = (vals, defined & (sdf <= margin)) if node.op != "union" else (vals, defined)

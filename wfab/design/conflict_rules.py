@@ -1,6 +1,6 @@
-"""Conflict resolvers: how booleans combine several children's values of one attribute at a point.
+"""Conflict rules (the ``resolvers=`` of booleans): how several children's values of one attribute combine.
 
-A resolver is invoked only where more than one child defines the attribute. Kinds:
+A rule applies only where more than one child defines the attribute. Kinds:
 
 * ``priority`` (default): the first child, in the order given, that defines it;
 * ``min`` / ``max``: componentwise extremum; ``mean``: average of the defined candidates;
@@ -35,7 +35,7 @@ def _custom_node(pattern: str, fn: Callable) -> Node:
     return traced.node
 
 
-def resolver_table(resolvers: Mapping[str, str | Callable]) -> tuple[tuple, list[Node]]:
+def conflict_rule_table(resolvers: Mapping[str, str | Callable]) -> tuple[tuple, list[Node]]:
     """Normalise a ``{attribute: kind or function}`` mapping into a static table and custom nodes."""
     table, custom = [], []
     for pattern in sorted(resolvers):
@@ -52,7 +52,7 @@ def resolver_table(resolvers: Mapping[str, str | Callable]) -> tuple[tuple, list
     return tuple(table), custom
 
 
-def resolver_for(static_table: tuple, name: str, type_: str) -> tuple[str, int]:
+def conflict_rule_for(static_table: tuple, name: str, type_: str) -> tuple[str, int]:
     """The (kind, custom index) a boolean node uses for attribute ``name:type``."""
     for pattern, kind, index in static_table:
         p_name, p_type = attributes.parse_key(pattern)

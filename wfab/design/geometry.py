@@ -232,7 +232,7 @@ def _flatten(shapes: Sequence) -> list[Shape]:
 
 
 def _boolean(op: str, shapes: Sequence, k: float, resolvers: Mapping[str, ResolverSpec] | None) -> Shape:
-    from wfab.design.conflict_rules import resolver_table
+    from wfab.design.conflict_rules import conflict_rule_table
 
     children = _flatten(shapes)
     minimum = 1 if op == "union" else 2
@@ -241,7 +241,7 @@ def _boolean(op: str, shapes: Sequence, k: float, resolvers: Mapping[str, Resolv
                           f" got {len(children)}")
     if not (math.isfinite(k) and k >= 0):
         raise DesignError(f"{op} blend radius k must be >= 0 mm, got {k}")
-    table, custom_nodes = resolver_table(resolvers or {})
+    table, custom_nodes = conflict_rule_table(resolvers or {})
     static = (len(children), bool(k > 0), table)
     nodes = tuple(c.node for c in children) + tuple(custom_nodes)
     return Shape(Node(op, static, (float(k),), nodes))
