@@ -3,6 +3,8 @@
 Prints samples/s, wall and process CPU seconds, peak RSS and the load average (the kernel load and
 compile happen before the timing). Usage: python bench/bench_sdf_grid.py [--device cpu|cuda] [--n 512]
        [--repeat 3] [--workers N]
+With ``--base SITE`` (the landed main installed in SITE) it alternates the landed code and this checkout,
+``--rounds`` times each in fresh processes, and prints the medians and their ratio.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ from __future__ import annotations
 import argparse
 
 from budget import Run
+from compare import child_result, measure, report, variants
 
 import wfab as wf
 
@@ -28,13 +31,31 @@ def run(design, grid, device: str, workers: int | None) -> float:
     return inside
 
 
+def compare(args) -> None:
+    """Alternate the landed code and this checkout, each run in its own process; print the ratio."""
+    argv = [__file__, "--child", "--n", str(args.n), "--device", args.device]
+    argv += ["--workers", str(args.workers)] if args.workers else []
+    results: dict[str, list[dict]] = {}
+    for _ in range(args.rounds):
+        for variant in variants(args.base):
+            results.setdefault(variant.name, []).append(measure(variant, argv))
+    print(f"SDF grid {args.n}^3 on {args.device}, workers {args.workers or 'all'}: {args.rounds} rounds")
+    report(results, ["msps", "sample_wall_s", "sample_cpu_s", "wall_s"], higher_is_better=("msps",))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--n", type=int, default=512)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--workers", type=int, default=None)
+    parser.add_argument("--base", help="site folder of the landed main: compare it with this checkout")
+    parser.add_argument("--rounds", type=int, default=3, help="alternations with --base")
+    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.base:
+        compare(args)
+        return
     design = blob()
     coarse = wf.Grid.covering(design, 1.0)
     edge = max(coarse.shape[i] * coarse.voxel[i] for i in range(3))
@@ -42,6 +63,12 @@ def main() -> None:
     pitch = edge / args.n
     grid = wf.Grid(tuple(c - 0.5 * edge for c in centre), (pitch,) * 3, (args.n,) * 3)
     run(design, wf.Grid(grid.origin, grid.voxel, (16, 16, 4)), args.device, args.workers)  # load the kernel
+    if args.child:  # one measurement for the comparison
+        with Run() as timing:
+            inside = run(design, grid, args.device, args.workers)
+        child_result(msps=grid.count / timing.wall / 1e6, sample_wall_s=timing.wall, sample_cpu_s=timing.cpu,
+                     inside=inside)
+        return
     print(f"device {args.device}  grid {grid.shape} = {grid.count:.3e} samples")
     for _ in range(args.repeat):
         with Run() as timing:

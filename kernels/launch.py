@@ -18,25 +18,10 @@ import warp as wp
 from wfab.design.ir import Node
 
 from .codegen import AttrRequest, Program, lower
+from .cpu_kernels import VOXEL_LIMIT, render_row_kernel, render_voxel_kernel, voxel_kernel_fits
 from .device import init_warp
 from .module_cache import load_generated
-from .render import GRID_SIGNATURE, TargetKernel, module_header, render_module, render_target_kernel, store_lines
-
-# The CPU grid kernel: one thread per row of voxels (Warp's CPU launch costs about as much per thread as a
-# simple design costs per voxel, so a row loop halves the CPU time); CUDA keeps one thread per voxel.
-ROW_SIGNATURE = GRID_SIGNATURE.replace("defined_out: wp.array4d(dtype=wp.uint8)",
-                                       "defined_out: wp.array4d(dtype=wp.uint8), nx: int")
-ROW_HEAD = "k, j = wp.tid()\nfor i in range(nx):\n    p = {centre}"
-
-
-def render_row_kernel(program: Program) -> str:
-    """Source of the ``sample_rows`` kernel (without the module header) for a grid-mode program."""
-    target = TargetKernel("sample_rows", ROW_SIGNATURE, ROW_HEAD, tuple(store_lines(program, "k, j, i")), depth=4)
-    source, header = render_target_kernel(program, target), module_header(program)
-    if not source.startswith(header):
-        raise AssertionError("render_target_kernel no longer starts with module_header")
-    return source[len(header):]
-
+from .render import render_module
 
 KERNEL_DECORATOR = "@wp.kernel\n"
 OWN_MODULE_DECORATOR = '@wp.kernel(enable_backward=False, module="unique")\n'
@@ -47,9 +32,12 @@ def with_own_modules(source: str) -> str:
     return source.replace(KERNEL_DECORATOR, OWN_MODULE_DECORATOR)
 
 
-def grid_kernel_name(device: str) -> str:
-    """The kernel a grid slab runs on ``device``: rows on the CPU, one thread per voxel elsewhere."""
-    return "sample_rows" if device == "cpu" else "sample_grid"
+def grid_kernel_name(device: str, flat: bool = False, voxels: int = 0) -> str:
+    """The kernel a slab of ``voxels`` runs on ``device``: on the CPU the flat voxel kernel where the design
+    fits it (``flat``) and the launch is not too large, else rows; one thread per voxel elsewhere."""
+    if device != "cpu":
+        return "sample_grid"
+    return "sample_voxels" if flat and voxels <= VOXEL_LIMIT else "sample_rows"
 
 
 def _wrap(array: np.ndarray, dtype, device: str):
@@ -69,8 +57,10 @@ class CompiledDesign:
         grid = lower(root, self.requests, grid_mode=True)
         # grids keep their own lowering where it differs (per-slab inputs, or band-limited mesh distances)
         self.grid_program: Program = grid if grid.slab_providers or grid.lines != self.program.lines else self.program
+        self.flat = voxel_kernel_fits(self.grid_program)
         self.source = with_own_modules(render_module(self.program, self.grid_program)
-                                       + render_row_kernel(self.grid_program))
+                                       + render_row_kernel(self.grid_program)
+                                       + (render_voxel_kernel(self.grid_program) if self.flat else ""))
         self.module = load_generated(self.source)
         self._loads: dict[tuple[str, str], Future] = {}
         self.params = np.asarray(self.program.params or [0.0], dtype=np.float32)
@@ -104,7 +94,7 @@ class CompiledDesign:
     def prepare_grid(self, device: str) -> None:
         """Upload the parameters and start loading the grid kernel of ``device`` (slabs wait for it)."""
         self.params_on(device)
-        self.start_loading(grid_kernel_name(device), device)
+        self.start_loading(grid_kernel_name(device, self.flat), device)
 
     def inputs_on(self, device: str, program: Program | None = None) -> list:
         """Launch values of a program's extra inputs (sampled data) on ``device``."""
@@ -137,12 +127,17 @@ class CompiledDesign:
         values = np.empty((nz, ny, nx, max(self.width, 1)), np.float32)
         defined = np.empty((nz, ny, nx, max(len(self.requests), 1)), np.uint8)
         params = self.params_on(device)
-        outs = [_wrap(a, t, device) for a, t in ((sdf, wp.float32), (values, wp.float32), (defined, wp.uint8))]
         inputs = [*self.inputs_on(device, self.grid_program),
                   *slab_inputs(self.grid_program, device, origin, spacing, z0, shape)]
+        name = grid_kernel_name(device, self.flat, nz * ny * nx)
+        kernel = self.kernel(name, device)
+        flat = name == "sample_voxels"  # the same arrays, seen as 1-D (row-major views, no copies)
+        arrays = [a.reshape(-1) if flat else a for a in (sdf, values, defined)]
+        outs = [_wrap(a, t, device) for a, t in zip(arrays, (wp.float32, wp.float32, wp.uint8), strict=True)]
         head = [wp.vec3(*origin), wp.vec3(*spacing), int(z0), params, *outs]
-        kernel = self.kernel(grid_kernel_name(device), device)
-        if device == "cpu":
+        if flat:
+            wp.launch(kernel, dim=nz * ny * nx, inputs=[*head, int(nx), int(ny), *inputs], device=device)
+        elif device == "cpu":
             wp.launch(kernel, dim=(nz, ny), inputs=[*head, int(nx), *inputs], device=device)
         else:
             wp.launch(kernel, dim=(nz, ny, nx), inputs=[*head, *inputs], device=device)
