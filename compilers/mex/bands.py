@@ -19,11 +19,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .band_cuts import cut_paths
 from .layers import LayerFrame, bilinear
 from .paths import INTERNAL_INFILL, SKIRT, SOLID_INFILL, ToolPath
 
 INFILL_KINDS = (SOLID_INFILL, INTERNAL_INFILL)
-MIN_STEP = 0.02  # mm: shorter moves are merged (G-code coordinates have 0.001 mm steps)
 LEAVES_AT = -0.25  # of a line width: a travel passing this close to the outline crosses the external perimeter
 
 
@@ -43,7 +43,8 @@ def split_paths(paths: list[ToolPath], field: BandField, frame: LayerFrame, step
                 min_piece: float) -> list[tuple[int, ToolPath]]:
     """Every path as ``(band, piece)`` pairs; skirt and brim stay whole (band of their start).
 
-    All paths are sampled in one pass; only those whose samples span more than one band are cut."""
+    All paths are sampled in one pass; those whose samples span more than one band are cut
+    (:func:`~.band_cuts.cut_paths`, all at once)."""
     if not paths:
         return []
     points, is_vertex, counts = _samples_of_all(paths, step)
@@ -51,18 +52,22 @@ def split_paths(paths: list[ToolPath], field: BandField, frame: LayerFrame, step
     band = np.floor((values - field.origin) / field.width).astype(np.int64)
     firsts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     low, high = np.minimum.reduceat(band, firsts), np.maximum.reduceat(band, firsts)
+    whole = [path.kind == SKIRT or low[i] == high[i] or len(path.points) < 2 for i, path in enumerate(paths)]
+    cut = [i for i, w in enumerate(whole) if not w]
+    pieces = iter(cut_paths([paths[i] for i in cut], points, is_vertex, values, band, firsts[cut], counts[cut],
+                            field.origin, field.width, min_piece))
     out = []
     for i, path in enumerate(paths):
-        if path.kind == SKIRT or low[i] == high[i] or len(path.points) < 2:
+        if whole[i]:
             out.append((int(band[firsts[i]]), path))
-            continue
-        part = slice(firsts[i], firsts[i] + counts[i])
-        out += _cut(path, points[part], is_vertex[part], values[part], band[part], field, min_piece)
+        else:
+            out += next(pieces)
     return out
 
 
 def _samples_of_all(paths: list[ToolPath], step: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`_samples` of every path at once: points, vertex flags and the count per path."""
+    """Points no more than ``step`` apart along every path at once, which of them are its vertices, and the
+    count per path."""
     vertices = np.vstack([p.points for p in paths])
     sizes = np.array([len(p.points) for p in paths])
     last = np.cumsum(sizes) - 1
@@ -76,79 +81,6 @@ def _samples_of_all(paths: list[ToolPath], step: float) -> tuple[np.ndarray, np.
     points = vertices[base] + (vertices[nxt[base]] - vertices[base]) * t[:, None]
     counts = np.add.reduceat(per, np.concatenate([[0], last[:-1] + 1]))
     return points, k == 0, counts
-
-
-def _cut(path: ToolPath, points: np.ndarray, is_vertex: np.ndarray, values: np.ndarray, band: np.ndarray,
-         field: BandField, min_piece: float) -> list[tuple[int, ToolPath]]:
-    cuts = np.flatnonzero(band[1:] != band[:-1])
-    edge = field.origin + field.width * np.maximum(band[cuts], band[cuts + 1])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.clip(np.nan_to_num((edge - values[cuts]) / (values[cuts + 1] - values[cuts]), nan=0.5), 0, 1)
-    crossing = points[cuts] + (points[cuts + 1] - points[cuts]) * t[:, None]
-    pieces = []
-    bounds = np.concatenate([[-1], cuts, [len(points) - 1]])
-    for i in range(len(bounds) - 1):
-        a, b = bounds[i] + 1, bounds[i + 1]
-        inner = points[a:b + 1][is_vertex[a:b + 1]]
-        head = crossing[i - 1:i] if i > 0 else points[:1]
-        tail = crossing[i:i + 1] if i < len(cuts) else points[-1:]
-        pieces.append([int(band[a]), np.vstack([head, inner, tail])])
-    if path.closed:
-        pieces = _join_wrap(pieces)
-    pieces = _merge_short(pieces, min_piece)
-    pieces = [(b, _dedupe(p)) for b, p in pieces]
-    return [(b, replace(path, points=p, closed=False)) for b, p in pieces if len(p) >= 2]
-
-
-def _samples(points: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
-    """Points no more than ``step`` apart along the polyline, and which of them are its vertices."""
-    lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    counts = np.maximum(1, np.ceil(lengths / step).astype(np.int64))
-    seg = np.repeat(np.arange(len(counts)), counts)
-    k = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
-    t = k / np.repeat(counts, counts)
-    sampled = np.vstack([points[seg] + (points[seg + 1] - points[seg]) * t[:, None], points[-1:]])
-    return sampled, np.append(k == 0, True)
-
-
-def _join_wrap(pieces: list) -> list:
-    """A closed loop's last and first pieces are one piece when they lie in the same band."""
-    if len(pieces) > 1 and pieces[0][0] == pieces[-1][0]:
-        last = pieces.pop()
-        pieces[0][1] = np.vstack([last[1], pieces[0][1][1:]])
-    return pieces
-
-
-def _length(points: np.ndarray) -> float:
-    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
-
-
-def _merge_short(pieces: list, min_piece: float) -> list:
-    """Pieces shorter than ``min_piece`` join the neighbour before them (after them for the first one)."""
-    lengths = [_length(p) for _, p in pieces]
-    while len(pieces) > 1:
-        i = int(np.argmin(lengths))
-        if lengths[i] >= min_piece:
-            break
-        j = i - 1 if i > 0 else 1
-        a, b = (pieces[j], pieces[i]) if j < i else (pieces[i], pieces[j])
-        merged = [pieces[j][0], np.vstack([a[1], b[1][1:]])]
-        pieces[min(i, j)] = merged
-        lengths[min(i, j)] = lengths[i] + lengths[j]
-        del pieces[max(i, j)], lengths[max(i, j)]
-    return pieces
-
-
-def _dedupe(points: np.ndarray) -> np.ndarray:
-    """Points closer than ``MIN_STEP`` to the previous one dropped; the path's end stays where it was."""
-    keep = np.ones(len(points), bool)
-    keep[1:] = np.linalg.norm(np.diff(points, axis=0), axis=1) > MIN_STEP
-    if not keep[-1]:
-        kept = np.flatnonzero(keep)
-        if len(kept) > 1:
-            keep[kept[-1]] = False
-        keep[-1] = True
-    return points[keep]
 
 
 def band_order(bands: list[int], layer: int) -> list[int]:

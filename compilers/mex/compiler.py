@@ -28,7 +28,7 @@ from wfab.compilers.staging import staged_output
 from wfab.design.geometry import root_node
 from wfab.errors import PlanError
 
-from .bands import BandField, band_order, connect_infill, filled, split_paths, travels_leaving_body
+from .bands import BandField, band_order, connect_infill, filled, split_paths
 from .batch import accumulate, path_sums
 from .formatting import travel_lines
 from .gcode import GcodeWriter, lines_between
@@ -38,7 +38,6 @@ from .ordering import order_layer
 from .output import staged_file
 from .paths import (
     EXTERNAL_PERIMETER,
-    INSIDE_TYPES,
     INTERNAL_INFILL,
     PERIMETER,
     SKIRT,
@@ -51,6 +50,7 @@ from .process import PathMoves, bead_area, bead_spacing, layer_moves
 from .realised import flow_of_temperature, intent_of_temperature
 from .report import ProcessReport, check_realised, summary
 from .thermal import NozzleModel
+from .timeline import LayerArrays, body_entries, layer_timeline, volumetric_feeds
 from .toolpaths import LayerPaths, PathSettings, assign_tools, layer_windows, mean_along_paths, plan_layer
 
 MAX_DWELLS = 12  # per layer
@@ -97,14 +97,6 @@ def _manifest(plan: MexPlan, out: Path, files: list[Path], report: dict) -> Mani
     return Manifest("mex", str(out), [str(f) for f in files], data)
 
 
-def _weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
-    if len(values) == 0:
-        return float("nan")
-    order = np.argsort(values)
-    cumulative = np.cumsum(weights[order] + 1e-12)
-    return float(values[order][np.searchsorted(cumulative, cumulative[-1] / 2)])
-
-
 def _ahead(requested: np.ndarray) -> np.ndarray:
     """Requests with each travel (NaN) taking the request of the path it travels to: the nozzle prepares for it."""
     out = requested.copy()
@@ -116,15 +108,6 @@ def _ahead(requested: np.ndarray) -> np.ndarray:
     fill = nxt < len(out)
     out[missing & fill] = out[nxt[missing & fill]]
     return out
-
-
-def _travel_lengths(moves: list[PathMoves], here: np.ndarray) -> np.ndarray:
-    """Travel (mm) before each path, starting from ``here``."""
-    out = []
-    for m in moves:
-        out.append(float(np.linalg.norm(m.points[0] - here)))
-        here = m.points[-1]
-    return np.array(out)
 
 
 class MexRun:
@@ -322,8 +305,7 @@ class MexRun:
         start = np.concatenate([[0.0], np.cumsum(volume)[:-1]]) if len(volume) else np.zeros(0)
         mixes = {k: v for k, v in self.mixer.schedule(start, volume, fractions).items() if k < count}
         delivered = self.mixer.simulate(start[:count], volume[:count], mixes)
-        body = np.concatenate([np.r_[False, np.full(len(m.length), m.path.kind in INSIDE_TYPES)]
-                               for m in job["moves"]]) if job["moves"] else np.zeros(0, bool)
+        body = body_entries(job["moves"], timeline["arrays"])
         self.report.add_mix(timeline["fractions"][body], delivered[body], timeline["length"][body], len(mixes))
         return mixes
 
@@ -414,62 +396,34 @@ class MexRun:
     def _timeline(self, window, moves: list[PathMoves], here: np.ndarray) -> dict[str, np.ndarray]:
         """Per entry (a travel before each path, then its moves): duration (s), request (°C), length (mm)."""
         p, layer = self.plan.profile, window.index
-        feeds = np.array([min(self._feed(m.path.kind, layer), self._volumetric_feed(m, layer)) for m in moves])
-        travel = _travel_lengths(moves, here)
-        if moves:
-            froms = np.vstack([np.asarray(here, float)[None, :]] + [m.points[-1:] for m in moves[:-1]])
-            tos = np.vstack([m.points[:1] for m in moves])
-            retract = travels_leaving_body(window.sample.planar, self.frame, froms, tos, self.plan.width) \
-                & (travel > p.retraction.get("min_travel_mm", 0))
-        else:
-            retract = np.zeros(0, bool)
-        r = p.retraction
-        overhead = 2 * r.get("length_mm", 0) / r["speed_mm_s"] + 2 * r.get("z_hop_mm", 0) / p.speeds["z"]
-        travel_t = travel / p.speeds["travel"] + np.where(retract, overhead, 0.0)
-        extrude_t = np.array([m.length.sum() for m in moves]) / np.maximum(feeds, 1e-9)
-        factor = self._slowdown(float(extrude_t.sum()), float(travel_t.sum()))
-        feeds = np.where(factor < 1, np.maximum(feeds * factor, np.minimum(feeds, p.fan["min_speed_mm_s"])), feeds)
-        duration, requested, length, volume, fractions, steering = [], [], [], [], [], []
         k = len(p.filaments) if p.mixing else 0
-        for m, t_travel, feed in zip(moves, travel_t, feeds, strict=True):
-            duration += [[t_travel], m.length / feed]
-            requested += [[np.nan], m.temperature]
-            steering += [[np.nan], np.full(len(m.length), _weighted_median(m.temperature, m.length))]
-            length += [[0.0], m.length]
-            volume += [[0.0], m.length * self._bead_area(m, layer) * m.flow]
-            fractions += [np.full((1, k), np.nan), m.fractions if k else np.zeros((len(m.length), 0))]
-        fractions = np.vstack(fractions) if fractions else np.zeros((0, k))
-        volume = np.concatenate(volume) if volume else np.zeros(0)
-        duration = np.concatenate(duration) if duration else np.zeros(0)
-        start = np.concatenate([[0.0], np.cumsum(duration)[:-1]]) if len(duration) else np.zeros(0)
-        return {"duration": duration, "start": start, "requested": np.concatenate(requested) if requested
-                else np.zeros(0), "length": np.concatenate(length) if length else np.zeros(0), "feeds": feeds,
-                "travel": travel, "slowed": np.array(factor < 1), "retract": retract, "volume": volume,
-                "fractions": fractions, "steering": np.concatenate(steering) if steering else np.zeros(0)}
-
-    def _bead_area(self, m: PathMoves, layer: int) -> float:
-        """Filament mm per mm of path at flow 1."""
-        return bead_area(m.path.width or self.plan.width, float(self.plan.stack.height[layer]))
-
-    def _volumetric_feed(self, m: PathMoves, layer: int) -> float:
-        """The fastest feed (mm/s) that keeps the melt throughput within the filament's cap, for the flow the
-        path may need at the nozzle's modelled temperature (the request ± the process tolerance)."""
-        flow = float(m.flow.max()) if len(m.flow) else 1.0
-        if self.flow_of is not None and len(m.temperature):
-            tol = self.plan.options.process_tolerance
-            lo, hi = float(m.temperature.min()), float(m.temperature.max())
-            flow = max(flow, float(self.flow_of(np.array([lo - tol, lo, hi, hi + tol])).max()))
-        return self.plan.max_volumetric_speed / max(self._bead_area(m, layer) * flow, 1e-9)
+        if not moves:
+            return {"duration": np.zeros(0), "start": np.zeros(0), "requested": np.zeros(0), "length": np.zeros(0),
+                    "feeds": np.zeros(0), "travel": np.zeros(0), "slowed": np.array(False),
+                    "retract": np.zeros(0, bool), "volume": np.zeros(0), "fractions": np.zeros((0, k)),
+                    "steering": np.zeros(0), "arrays": LayerArrays.of(moves)}
+        arrays = LayerArrays.of(moves)
+        height = float(self.plan.stack.height[layer])
+        beads = np.array([bead_area(m.path.width or self.plan.width, height) for m in moves])
+        kind_feeds = np.array([self._feed(m.path.kind, layer) for m in moves], float)
+        capped = volumetric_feeds(arrays, beads, self.plan.max_volumetric_speed, self.flow_of,
+                                  self.plan.options.process_tolerance)
+        timeline = layer_timeline(moves, here, arrays, np.minimum(kind_feeds, capped), beads, k, p,
+                                  window.sample.planar, self.frame, self.plan.width, self._slowdown)
+        timeline["arrays"] = arrays
+        return timeline
 
     def _realise(self, job: dict, modelled: np.ndarray) -> None:
         """Each move's modelled nozzle temperature, and its flow for that temperature (foaming filaments)."""
-        entry = 0
-        for m in job["moves"]:
-            m.modelled = modelled[entry + 1:entry + 1 + len(m.length)]
-            if self.flow_of is not None:
+        arrays = job["timeline"]["arrays"]
+        entries = arrays.travel_entries.tolist()
+        flows = self.flow_of(modelled[arrays.move_entries]) if self.flow_of is not None else None
+        for m, entry, first, count in zip(job["moves"], entries, arrays.firsts.tolist(), arrays.counts.tolist(),
+                                          strict=True):
+            m.modelled = modelled[entry + 1:entry + 1 + count]
+            if flows is not None:
                 m.requested_flow = m.flow
-                m.flow = self.flow_of(m.modelled)
-            entry += 1 + len(m.length)
+                m.flow = flows[first:first + count]
 
     def _slowdown(self, extrude_s: float, travel_s: float) -> float:
         """Feed factor (<= 1) so the layer takes at least the profile's minimum layer time."""
@@ -479,8 +433,8 @@ class MexRun:
         return max(extrude_s / max(minimum - travel_s, 1e-9), 1e-3)
 
     def _account(self, timeline, modelled, moves: list[PathMoves], commands) -> None:
-        body = np.concatenate([np.r_[False, np.full(len(m.length), m.path.kind in INSIDE_TYPES)] for m in moves]) \
-            if moves else np.zeros(0, bool)
+        arrays = timeline["arrays"]
+        body = body_entries(moves, arrays)
         extruding = np.isfinite(timeline["requested"]) & body
         self.report.add_temperatures(timeline["requested"][extruding], modelled[extruding],
                                      timeline["length"][extruding], self.intent_of, timeline.get("z"))
@@ -490,9 +444,9 @@ class MexRun:
         self.report.dwell_s += float(timeline["dwell"].sum())
         self.report.dwells += int(np.count_nonzero(timeline["dwell"]))
         self.report.temperature_commands += len(commands)
-        for m in moves:
-            self.report.length_by_type[m.path.kind] += float(m.length.sum())
-            self.report.flow_deviation = max(self.report.flow_deviation, m.flow_deviation)
+        for m, length in zip(moves, path_sums(arrays.length, arrays.counts).tolist(), strict=True):
+            self.report.length_by_type[m.path.kind] += length
+        self.report.flow_deviation = max([self.report.flow_deviation, *(m.flow_deviation for m in moves)])
 
     def _write_layer(self, layer: int, moves: list[PathMoves], timeline, commands: dict[int, float],
                      mixes: dict[int, np.ndarray]) -> None:

@@ -103,14 +103,15 @@ def _split_moves(paths, xy, state, breaks, starts, ends) -> list[PathMoves]:
     deviation = _move_deviation(state["flow"], a, b, means["flow"])
     worst = np.zeros(len(paths))
     np.maximum.at(worst, path_of, deviation)
-    cuts = np.cumsum(np.bincount(path_of, minlength=len(paths)))[:-1]
+    bounds = np.concatenate([[0], np.cumsum(np.bincount(path_of, minlength=len(paths)))]).tolist()
     length = np.linalg.norm(xy[b] - xy[a], axis=1)
-    pieces = {k: np.split(v, cuts) for k, v in {"length": length, **means, "a": a}.items()}
+    # every path's points: its moves' starts, then its end (one gather for the layer)
+    rows = np.insert(a, bounds[1:], ends)
+    points = xy[rows]
     out = []
-    for p, path in enumerate(paths):
-        points = np.vstack([xy[pieces["a"][p]], xy[ends[p]][None, :]])
-        out.append(PathMoves(path, points, pieces["length"][p], pieces["temperature"][p], pieces["flow"][p],
-                             pieces["fractions"][p], float(worst[p])))
+    for p, (path, lo, hi, w) in enumerate(zip(paths, bounds[:-1], bounds[1:], worst.tolist(), strict=True)):
+        out.append(PathMoves(path, points[lo + p:hi + p + 1], length[lo:hi], means["temperature"][lo:hi],
+                             means["flow"][lo:hi], means["fractions"][lo:hi], w))
     return out
 
 

@@ -60,14 +60,22 @@ class NozzleModel:
         return self._issue(goal, now, start)
 
     def _issue(self, goal: np.ndarray, now: np.ndarray, start: np.ndarray) -> dict[int, float]:
+        """Walk the entries: a target goes out where ``interval`` has passed since the last one and it moved by
+        ``step`` (or settled on the request). Each next command is found with array work from the last."""
         commands, last, last_time = {}, self.target, -self.since_command
-        for i, (value, request, t) in enumerate(zip(goal.tolist(), now.tolist(), start.tolist(), strict=True)):
-            change = abs(value - last)
-            if t - last_time < self.interval - 1e-9:
-                continue
-            if change >= self.step - 1e-9 or (change >= 0.1 - 1e-9 and abs(value - request) < SETTLED):
-                commands[i] = value
-                last, last_time = value, t
+        wait, step, small = self.interval - 1e-9, self.step - 1e-9, 0.1 - 1e-9
+        settled = np.abs(goal - now) < SETTLED
+        i = 0
+        while i < len(goal):
+            change = np.abs(goal[i:] - last)
+            ready = ~(start[i:] - last_time < wait) & ((change >= step) | ((change >= small) & settled[i:]))
+            found = int(np.argmax(ready))
+            if not ready[found]:
+                break
+            i += found
+            last, last_time = float(goal[i]), float(start[i])
+            commands[i] = last
+            i += 1
         return commands
 
     def simulate(self, start: np.ndarray, duration: np.ndarray, commands: dict[int, float]) -> np.ndarray:
