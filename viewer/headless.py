@@ -42,4 +42,7 @@ def import_trame():
     except ImportError as error:
         raise MissingDependencyError("wfab view needs trame (the web app toolkit)", where="wfab.viewer",
                                      hint='pip install "wfab[view]"') from error
+    from .trame_ids import install
+
+    install()  # ids vtk.js can trust: never one VTK object's id for another (see .trame_ids)
     return get_server, DivLayout, html, vtk_widgets

@@ -28,6 +28,7 @@ design = design.with_attribute("color_rgba", wf.vec4(0, 1, 0, 1))
 """
 SIZES = ({"width": 1100, "height": 650}, {"width": 760, "height": 900})
 MARKER = (255, 45, 149)
+BROWSER_ERRORS: list[str] = []  # uncaught errors in any tab's page (vtk.js failing to apply a scene)
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +49,7 @@ def open_tab(browser, url: str, size: dict):
     """A page in a context of its own (as another window or another person's browser would be)."""
     page = browser.new_context(viewport=size).new_page()
     page.on("console", lambda message: message.type == "error" and print("browser:", message.text[:300]))
-    page.on("pageerror", lambda error: print("browser error:", str(error)[:500]))
+    page.on("pageerror", lambda error: BROWSER_ERRORS.append(str(error)[:500]))
     page.goto(url)
     page.wait_for_function("document.querySelector('#status') && "
                            "document.querySelector('#status').innerText.startsWith('refined')", timeout=90000)
@@ -163,12 +164,6 @@ def drag(page, dx: float, dy: float, steps: int = 20) -> None:
     page.mouse.up()
 
 
-LOST_SCENE = pytest.mark.xfail(strict=False, reason=(
-    "issue 23, open: under load a tab can stop applying new scenes (the browser logs vtk.js 'r.build is not a "
-    "function'); seen in about 1 of 4 full viewer runs, cause not found; quarantined so that it is reported, "
-    "not hidden"))
-
-@LOST_SCENE
 def test_a_preset_reapplies_after_rotating_in_the_browser(tabs):
     page = tabs[0]
     page.select_option("#attribute", "shore_hardness:scalar")
@@ -185,7 +180,6 @@ def test_a_preset_reapplies_after_rotating_in_the_browser(tabs):
     assert abs(np.subtract(object_box(again), object_box(top))).max() <= 3
 
 
-@LOST_SCENE
 def test_probe_click_is_marked_and_stays_in_its_tab(tabs):
     page, other = tabs
     other_before = other.text_content("#probe_json")
@@ -207,7 +201,6 @@ def test_probe_click_is_marked_and_stays_in_its_tab(tabs):
     assert other.text_content("#probe_json") == other_before
 
 
-@LOST_SCENE
 def test_predicted_print_marks_what_the_printer_cannot_show(tabs):
     page = tabs[0]
     page.select_option("#attribute", "color_rgba:rgba")
@@ -226,6 +219,24 @@ def test_predicted_print_marks_what_the_printer_cannot_show(tabs):
     assert near(body(printed), (0, 255, 0), 40) < near(body(requested), (0, 255, 0), 40) / 4  # not the green asked
     assert "out of gamut" in page.inner_text("#caption")
     page.select_option("#colour_as", "requested")
+
+
+def test_a_tab_keeps_applying_scenes_after_many_redraws(tabs):
+    """Scene after scene sent faster than a loaded machine's browser applies them (each a new set of actors,
+    mappers and lookup tables): none is applied wrongly and the last one is shown."""
+    page = tabs[0]
+    attributes = ("shore_hardness:scalar", "color_rgba:rgba", "")
+    for step in range(30):
+        page.select_option("#attribute", attributes[step % 3])
+        page.click(f"#camera_{('iso', 'top', 'front')[step % 3]}")
+        time.sleep(0.1)
+    page.select_option("#attribute", "shore_hardness:scalar")
+    page.click("#camera_top")
+    wait_for_picture(page, lambda p: coloured(p).sum() > 5000 and abs(aspect(p) - 1) < 0.06
+                     and near(p, (0, 255, 0), 40) < 100)  # the hardness, not the green of a scene before
+    page.select_option("#attribute", "")  # grey (a probe marker from a test before may be drawn on it)
+    wait_for_picture(page, lambda p: coloured(p).sum() < 400 and (p.min(axis=-1) < 230).mean() > 0.05)
+    assert not BROWSER_ERRORS  # in any tab, in any test of this module so far
 
 
 def test_controls_fit_the_panel(tabs):
