@@ -10,7 +10,6 @@ to layer. Open paths may run either way.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import replace
 from itertools import groupby
 
 import numpy as np
@@ -46,26 +45,56 @@ def _nearest_neighbour(group: list[ToolPath], here: np.ndarray, seam: str, temps
     starts = np.array([p.start for p in group])
     ends = np.array([p.end for p in group])
     closed = np.array([p.closed for p in group])
+    distances = _EndDistances(starts, ends, closed) if temps is None and len(group) <= PRECOMPUTED else None
     taken = np.zeros(len(group))  # inf once a path is in the chain
     current_t = None
     chain = []
+    at = None  # the path end the nozzle is at (index into the precomputed rows), when it is one
     for _ in range(len(group)):
-        d_start = np.hypot(starts[:, 0] - here[0], starts[:, 1] - here[1])
-        d_end = np.where(closed, np.inf, np.hypot(ends[:, 0] - here[0], ends[:, 1] - here[1]))
-        cost = np.minimum(d_start, d_end) + taken
+        if distances is not None and at is not None:
+            d_start, d_end, nearest = distances.row(at)
+            cost = nearest + taken
+        else:
+            d_start = np.hypot(starts[:, 0] - here[0], starts[:, 1] - here[1])
+            d_end = np.where(closed, np.inf, np.hypot(ends[:, 0] - here[0], ends[:, 1] - here[1]))
+            cost = np.minimum(d_start, d_end) + taken
         if temps is not None and current_t is not None:
             cost = cost + weight * np.abs(temps - current_t)
         i = int(np.argmin(cost))
         taken[i] = np.inf
         path = group[i]
         if path.closed:
-            path = with_seam(path, here, seam)
+            path, at = with_seam(path, here, seam), None
         elif d_end[i] < d_start[i]:
-            path = replace(path, points=path.points[::-1].copy())
+            path, at = _reversed(path), i  # it ends at its original start
+        else:
+            at = len(group) + i
         chain.append(path)
         here = path.end
         current_t = temps[i] if temps is not None else None
     return chain
+
+
+PRECOMPUTED = 600  # paths in a group up to which the distances between their ends are computed at once
+
+
+class _EndDistances:
+    """Distances from every path end (rows: starts, then ends) to every start and end, as the nearest-neighbour
+    step computes them from one point (``np.hypot`` of the same differences), computed for all at once."""
+
+    def __init__(self, starts: np.ndarray, ends: np.ndarray, closed: np.ndarray):
+        points = np.vstack([starts, ends])
+        self.to_start = np.hypot(starts[None, :, 0] - points[:, None, 0], starts[None, :, 1] - points[:, None, 1])
+        to_end = np.hypot(ends[None, :, 0] - points[:, None, 0], ends[None, :, 1] - points[:, None, 1])
+        self.to_end = np.where(closed[None, :], np.inf, to_end)
+        self.nearest = np.minimum(self.to_start, self.to_end)
+
+    def row(self, at: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.to_start[at], self.to_end[at], self.nearest[at]
+
+
+def _reversed(path: ToolPath) -> ToolPath:
+    return ToolPath(path.kind, path.points[::-1].copy(), path.closed, path.order, path.tool, path.width)
 
 
 def with_seam(path: ToolPath, here: np.ndarray, seam: str) -> ToolPath:
@@ -76,7 +105,7 @@ def with_seam(path: ToolPath, here: np.ndarray, seam: str) -> ToolPath:
     else:
         i = int(np.argmin(np.linalg.norm(ring - here, axis=1)))
     rotated = np.vstack([ring[i:], ring[:i], ring[i:i + 1]])
-    return replace(path, points=rotated)
+    return ToolPath(path.kind, rotated, path.closed, path.order, path.tool, path.width)
 
 
 def travel_length(chain: list[ToolPath], here: np.ndarray) -> float:
@@ -128,4 +157,4 @@ def _ends(starts, ends, order, flipped):
 def _oriented(path: ToolPath, flipped: bool) -> ToolPath:
     if not flipped:
         return path
-    return replace(path, points=path.points[::-1].copy())
+    return _reversed(path)
