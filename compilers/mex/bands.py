@@ -94,25 +94,46 @@ def connect_infill(chain: list[ToolPath], planar: np.ndarray, frame: LayerFrame,
     """Consecutive infill pieces of one kind joined where the gap is at most ``reach[kind]`` mm and the
     connection stays where infill may run (``planar < level``) and, with a band ``field``, inside ``band``
     (both checked at five points along it)."""
-    if len(chain) < 2:
-        return chain
-    ends = np.array([p.end for p in chain[:-1]])
-    starts = np.array([p.start for p in chain[1:]])
+    return connect_chains([chain], planar, frame, level, reach, field, [band])[0]
+
+
+def connect_chains(chains: list[list[ToolPath]], planar: np.ndarray, frame: LayerFrame, level: float,
+                   reach: dict[str, float], field: BandField | None = None,
+                   bands: list[int | None] | None = None) -> list[list[ToolPath]]:
+    """:func:`connect_infill` of several chains (chain ``c`` inside band ``bands[c]``), probed all at once."""
+    pairs = [(c, i) for c, chain in enumerate(chains) for i in range(len(chain) - 1)]
+    if not pairs:
+        return [list(chain) for chain in chains]
+    ends = np.array([chains[c][i].end for c, i in pairs])
+    starts = np.array([chains[c][i + 1].start for c, i in pairs])
     gap = np.linalg.norm(starts - ends, axis=1)
     t = np.linspace(0.0, 1.0, 5)
     probes = (ends[:, None, :] + (starts - ends)[:, None, :] * t[None, :, None]).reshape(-1, 2)
     inside = (bilinear(planar, frame, probes).reshape(len(gap), 5) < level).all(axis=1)
     if field is not None:
-        inside &= (field.band_of(frame, probes).reshape(len(gap), 5) == band).all(axis=1)
-    out = [chain[0]]
-    for i, path in enumerate(chain[1:]):
-        last = out[-1]
-        if (inside[i] and path.kind in INFILL_KINDS and last.kind == path.kind and not last.closed
-                and not path.closed and last.tool == path.tool and gap[i] <= reach.get(path.kind, 0.0)):
-            out[-1] = replace(last, points=np.vstack([last.points, path.points]))
-        else:
-            out.append(path)
+        wanted = np.array([bands[c] for c, _ in pairs], np.int64)
+        inside &= (field.band_of(frame, probes).reshape(len(gap), 5) == wanted[:, None]).all(axis=1)
+    joins = (inside & (gap <= np.array([reach.get(chains[c][i + 1].kind, 0.0) for c, i in pairs]))).tolist()
+    out, at = [], 0
+    for chain in chains:
+        out.append(_joined(chain, joins[at:at + max(len(chain) - 1, 0)]))
+        at += max(len(chain) - 1, 0)
     return out
+
+
+def _joined(chain: list[ToolPath], joinable: list[bool]) -> list[ToolPath]:
+    """The chain with each run of joinable infill pieces made one path (their points one after the other)."""
+    if not chain:
+        return []
+    runs = [[chain[0]]]
+    for ok, path in zip(joinable, chain[1:], strict=True):
+        last = runs[-1][0]
+        if (ok and path.kind in INFILL_KINDS and last.kind == path.kind and not last.closed and not path.closed
+                and last.tool == path.tool):
+            runs[-1].append(path)
+        else:
+            runs.append([path])
+    return [run[0] if len(run) == 1 else replace(run[0], points=np.vstack([p.points for p in run])) for run in runs]
 
 
 def travels_leaving_body(planar: np.ndarray, frame: LayerFrame, starts: np.ndarray, ends: np.ndarray,

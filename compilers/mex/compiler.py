@@ -28,7 +28,7 @@ from wfab.compilers.staging import staged_output
 from wfab.design.geometry import root_node
 from wfab.errors import PlanError
 
-from .bands import BandField, band_order, connect_infill, filled, split_paths
+from .bands import BandField, band_order, connect_chains, filled, split_paths
 from .batch import accumulate, path_sums
 from .formatting import travel_lines
 from .gcode import GcodeWriter, lines_between
@@ -358,11 +358,16 @@ class MexRun:
         here = self.position
         ordered = order_layer(skirt, here, seam) if skirt else []
         here = ordered[-1].end if ordered else here
-        for b in band_order([b for b, q in pieces if q.kind != SKIRT], window.index):
-            chain = order_layer([q for bb, q in pieces if bb == b and q.kind != SKIRT], here, seam, improve=False,
-                                by_feature=False)
-            ordered += self._connected(window, chain, band, b)
-            here = ordered[-1].end if ordered else here
+        by_band = defaultdict(list)
+        for b, q in pieces:
+            if q.kind != SKIRT:
+                by_band[b].append(q)
+        chains, bands = [], band_order(list(by_band), window.index)
+        for b in bands:
+            chains.append(order_layer(by_band[b], here, seam, improve=False, by_feature=False))
+            here = chains[-1][-1].end  # (joining infill pieces keeps a chain's end)
+        for chain in self._connected(window, chains, band, bands):
+            ordered += chain
         return ordered
 
     def _unbanded(self, window, paths: list[ToolPath]) -> list[ToolPath]:
@@ -377,16 +382,17 @@ class MexRun:
                               weight)
         if self.plan.profile.tools:
             ordered = sorted(ordered, key=lambda q: q.tool != self.tool)  # stable: current tool's paths first
-        return self._connected(window, ordered)
+        return self._connected(window, [ordered])[0]
 
-    def _connected(self, window, chain: list[ToolPath], band: BandField | None = None,
-                   index: int | None = None) -> list[ToolPath]:
-        """Consecutive infill lines joined along the infill boundary where the gap is short (zig-zag)."""
+    def _connected(self, window, chains: list[list[ToolPath]], band: BandField | None = None,
+                   bands: list[int] | None = None) -> list[list[ToolPath]]:
+        """Consecutive infill lines of each chain joined along the infill boundary where the gap is short
+        (zig-zag); with a band field, chain ``c`` stays in band ``bands[c]``."""
         spacing = bead_spacing(self.plan.width, float(self.plan.stack.height[window.index]))
         level = self.settings.infill_level(spacing) + 0.5 * max(self.frame.pitch)
         sparse = spacing / max(self.settings.infill_density / 100.0, 0.05)
         reach = {SOLID_INFILL: 2.5 * spacing, INTERNAL_INFILL: min(2.5 * sparse, 10.0)}
-        return connect_infill(chain, window.sample.planar, self.frame, level, reach, band, index)
+        return connect_chains(chains, window.sample.planar, self.frame, level, reach, band, bands)
 
     def _feed(self, kind: str, layer: int) -> float:
         speeds = self.plan.profile.speeds
