@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from wfab.compilers.cluster.code_identity import loaded_sources
 from wfab.compilers.cluster.data import pack_design_data
 from wfab.compilers.cluster.records import (
     finished_records,
@@ -112,7 +113,7 @@ class ClusterJob:
         options = replace(self.plan.options, compressor=pick_compressor(self.plan.options.compressor).name)
         key = job_key(document, options, self.plan.target, self.out)
         staging = self.out.parent / f".{self.out.name}.partial-cluster-{key}"
-        return JobSpec(key, document, options, str(staging), nz)
+        return JobSpec(key, document, options, str(staging), nz, loaded_sources())  # workers compare
 
     def _check_digits(self) -> int:
         """The grid's layer count, checked to fit the slice names' digits."""

@@ -19,11 +19,12 @@ import time
 from collections import OrderedDict
 from collections.abc import Iterable
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from wfab.compilers.cluster.code_identity import check_same_code
 from wfab.compilers.cluster.connect import THREADS_ENV
 from wfab.compilers.cluster.data import DataPayload, install
 from wfab.compilers.cluster.records import drop_carry, durable, records_folder, save_record, slice_crc32
@@ -47,6 +48,8 @@ class JobSpec:
         options: Inkjet options, the compressor resolved so client and workers deflate alike.
         staging: The staging folder (storage every worker sees at this path).
         layers: Layers of the whole grid.
+        code: The client's wfab modules and their source hashes (:mod:`.code_identity`): a worker whose loaded
+            modules differ refuses the task (empty for a job run in one process).
     """
 
     key: str
@@ -54,6 +57,7 @@ class JobSpec:
     options: InkjetOptions
     staging: str
     layers: int
+    code: dict[str, str] = field(default_factory=dict, hash=False)
 
 
 def slice_name(prefix: str, layer: int) -> str:
@@ -120,6 +124,10 @@ def run_range(job: JobSpec, k0: int, k1: int, data: list[DataPayload], below: di
     install(data)
     plan, kernel = prepared(job)
     from wfab.compilers.inkjet.slab_kernel import TILE
+    from wfab.compilers.shared import png_stack  # noqa: F401  (loaded before the check: the slices' encoder)
+
+    if job.code:
+        check_same_code(job.code, getattr(_this_worker(), "address", "this worker"))
 
     voxels = VoxelRun(plan, kernel, _progress_sender(job, k0, k1), TILE)
     voxels.start_range(k0, None if below is None else below["carry"])

@@ -22,7 +22,9 @@ distributed = pytest.importorskip("distributed")
 
 import wfab as wf  # noqa: E402
 from wfab.compilers.cluster import local_cluster, parse_cluster, worker_specs  # noqa: E402
+from wfab.compilers.cluster.code_identity import WorkerCodeError  # noqa: E402
 from wfab.compilers.cluster.records import finished_records  # noqa: E402
+from wfab.compilers.shared import png_stack  # noqa: E402
 from wfab.compilers.shared.png_stack import pick_compressor  # noqa: E402
 from wfab.design_files import save_design  # noqa: E402
 from wfab.errors import PlanError, UndefinedAttributeError  # noqa: E402
@@ -62,12 +64,19 @@ def client():
     cluster.close()
 
 
+WORKER_START_S = 300  # a worker process starting (Python, Warp, wfab) on a heavily loaded machine took over 60 s
+
+
 def with_workers(client, count: int) -> None:
+    """Scale to ``count`` workers and wait until they are up; a nanny that failed fails at once, a start that never
+    ends fails after ``WORKER_START_S``."""
     client.cluster.scale(count)
-    deadline = time.time() + 60
-    while len(client.scheduler_info()["workers"]) != count and time.time() < deadline:
+    deadline = time.time() + WORKER_START_S
+    while len(client.scheduler_info()["workers"]) != count:
+        failed = [name for name, nanny in client.cluster.workers.items() if nanny.status.name == "failed"]
+        assert not failed, f"the nannies of {failed} failed"
+        assert time.time() < deadline, f"{count} workers were not up after {WORKER_START_S} s"
         time.sleep(0.1)
-    assert len(client.scheduler_info()["workers"]) == count
 
 
 _REFERENCE: dict = {}
@@ -120,6 +129,47 @@ def test_dropped_empty_layers_and_padding_match(client, tmp_path, tmp_path_facto
     assert manifest["png_compressor"] == pick_compressor().name  # slice bytes depend on it: the manifest says it
 
 
+def _load_png_stack_from(path: str | None) -> None:
+    """On a worker: encode slices with the module at ``path`` (another version of the client's), or (None) with
+    the worker's own again."""
+    import importlib.util
+
+    from wfab.compilers import shared
+
+    name = "wfab.compilers.shared.png_stack"
+    own = getattr(shared, "_png_stack_own", sys.modules[name])
+    shared._png_stack_own = own
+    module = own
+    if path is not None:
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+    sys.modules[name] = shared.png_stack = module
+
+
+def test_workers_running_other_code_are_refused_not_silently_different(client, tmp_path, tmp_path_factory):
+    """Workers whose slice encoder differs from the client's (another install, or wfab's files edited while the
+    processes ran) would write other bytes under an equal manifest: the job refuses them, naming the module."""
+    design, options = sparse_pair()
+    expected = reference(tmp_path_factory, "sparse", design, **options)
+    with_workers(client, 3)
+    source = Path(png_stack.__file__).read_text()
+    edited = source.replace("isal_zlib.compress(data, 1)", "isal_zlib.compress(data, 0)").replace(
+        "zlib.compress(data, 1)", "zlib.compress(data, 0)")  # the same pixels, other bytes (44 of 61 files)
+    assert edited != source
+    (tmp_path / "png_stack.py").write_text(edited)
+    client.run(_load_png_stack_from, str(tmp_path / "png_stack.py"))
+    try:
+        with pytest.raises(WorkerCodeError, match=r"wfab\.compilers\.shared\.png_stack differ"):
+            wf.compile(design, target="inkjet", out=tmp_path / "out", client=client, **options)
+    finally:
+        client.run(_load_png_stack_from, None)
+    assert not (tmp_path / "out").exists()
+    no_leftovers(tmp_path)
+    wf.compile(design, target="inkjet", out=tmp_path / "again", client=client, **options)  # their own code back
+    assert fingerprint(tmp_path / "again") == expected
+
+
 def _hold_back_ranges(latest: int, layers: int) -> None:
     """On a worker: the z-range from layer ``latest`` writes its slices only once every other range's are in place."""
     from wfab.compilers.cluster import task
@@ -163,16 +213,30 @@ def test_z_ranges_finishing_in_any_order_give_the_same_bytes(client, tmp_path, t
     assert written[latest] == max(written.values())  # (file times are coarse: a tie is allowed)
 
 
-def _kill_a_busy_worker(client, stop: threading.Event) -> list[str]:
-    """Kill (SIGKILL) the first worker seen running a wfab task; its address."""
+def _kill_a_busy_worker(client, stop: threading.Event) -> list[tuple[str, str]]:
+    """Kill (SIGKILL) the first worker seen running a wfab task; [(its address, its name)]."""
     while not stop.is_set():
         busy = [address for address, keys in client.processing().items() if any("wfab-" in str(k) for k in keys)]
         if busy:
+            name = client.scheduler_info()["workers"][busy[0]]["name"]
             pid = client.run(os.getpid, workers=[busy[0]])[busy[0]]
             os.kill(pid, signal.SIGKILL)
-            return busy[:1]
+            return [(busy[0], name)]
         time.sleep(0.005)
     return []
+
+
+def _restarted(client, address: str, name: str) -> str:
+    """The new address of worker ``name`` once its nanny has replaced the process killed at ``address`` (fails if
+    the nanny gave up, or after ``WORKER_START_S``)."""
+    deadline = time.time() + WORKER_START_S
+    while True:
+        by_name = {info["name"]: known for known, info in client.scheduler_info()["workers"].items()}
+        if by_name.get(name, address) != address:
+            return by_name[name]
+        assert client.cluster.workers[name].status.name in ("running", "starting"), "the nanny did not restart it"
+        assert time.time() < deadline, f"the nanny of {name} did not restart it within {WORKER_START_S} s"
+        time.sleep(0.1)
 
 
 def test_worker_killed_mid_job_gives_the_same_output(client, tmp_path, tmp_path_factory):
@@ -189,10 +253,8 @@ def test_worker_killed_mid_job_gives_the_same_output(client, tmp_path, tmp_path_
         killer.join()
     assert killed, "no worker was seen running a task"
     assert fingerprint(tmp_path / "out") == expected
-    deadline = time.time() + 30
-    while killed[0] in client.scheduler_info()["workers"] and time.time() < deadline:
-        time.sleep(0.05)
-    assert killed[0] not in client.scheduler_info()["workers"]  # it really died (its nanny starts a new one)
+    (address, name), = killed
+    assert _restarted(client, address, name) != address  # it really died, and its nanny started a new process
     with_workers(client, 3)
 
 
