@@ -61,12 +61,41 @@ def weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
 
 
 def path_medians(moves: list[PathMoves], arrays: LayerArrays) -> np.ndarray:
-    """Each path's length-weighted median request (a one-move path's is its move's)."""
+    """Each path's length-weighted median request, as :func:`weighted_median` gives it.
+
+    All paths at once: moves sorted by request within each path, the weights summed along each path. Equal
+    requests may be ordered otherwise than ``argsort`` orders them, and the layer-long sum differs from a
+    path's own in the last bits, which can only matter where half the path's weight falls within rounding
+    of a sum of whole moves: those paths are done one by one."""
     out = np.full(len(moves), np.nan)
-    single = arrays.counts == 1
-    out[single] = arrays.temperature[arrays.firsts[single]]
-    for k in np.flatnonzero(arrays.counts > 1).tolist():
+    counts, firsts = arrays.counts, arrays.firsts
+    some = np.flatnonzero(counts > 0)
+    if not len(some):
+        return out
+    path_of = np.repeat(np.arange(len(counts)), counts)
+    order = np.lexsort((arrays.temperature, path_of))
+    weights = arrays.length[order] + 1e-12
+    running = np.cumsum(weights)
+    before = np.concatenate([[0.0], running])[firsts]  # the sum of the paths before
+    cumulative = running - before[path_of]
+    lasts = firsts + counts - 1
+    half = cumulative[lasts[some]] / 2
+    reached = cumulative >= _per_path(half, some, counts)[path_of]
+    index = np.where(reached, np.arange(len(order)), len(order))
+    pick = np.minimum.reduceat(index, firsts[some])
+    out[some] = arrays.temperature[order[np.minimum(pick, len(order) - 1)]]
+    # the layer-long sum's rounding (at most one half-ulp of the layer's total per addition) and the path's own
+    slack = 1e-9 * (cumulative[lasts[some]] + 1.0) + 2 * len(order) * np.finfo(float).eps * running[-1]
+    previous = np.where(pick > firsts[some], cumulative[np.maximum(pick - 1, 0)], -np.inf)
+    close = (np.abs(cumulative[np.minimum(pick, len(order) - 1)] - half) <= slack) | (np.abs(previous - half) <= slack)
+    for k in some[close | (pick >= firsts[some] + counts[some])].tolist():
         out[k] = weighted_median(moves[k].temperature, moves[k].length)
+    return out
+
+
+def _per_path(values: np.ndarray, some: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    out = np.full(len(counts), np.inf)
+    out[some] = values
     return out
 
 
