@@ -73,11 +73,13 @@ def run(
     warm.allocate(np.full((2, 8, 8, 2), 0.5, np.float32), np.ones((2, 8, 8), np.uint8), 0)
     outs = [wp.empty(f.shape[:3], dtype=wp.uint8, device=device) for f in fractions_d]
     wp.synchronize_device(device)
-    start, cpu = time.perf_counter(), cpu_seconds()
+    start, cpu, own = time.perf_counter(), cpu_seconds(), time.thread_time()
     for i, (f, m, out) in enumerate(zip(fractions_d, inside_d, outs, strict=True)):
         alloc.allocate(f, m, i * slab, out=out)
     wp.synchronize_device(device)
     seconds = time.perf_counter() - start
+    if getattr(alloc, "schedule", "") == "pipelined":  # the critical path: the busier thread's CPU seconds
+        print(f"   pipelined threads' CPU s: caller {time.thread_time() - own:.3f}, helper {alloc.helper_seconds:.3f}")
     return np.concatenate([o.numpy() for o in outs]), seconds, cpu_seconds() - cpu
 
 

@@ -7,7 +7,9 @@ the integers the one-thread scan gives it, in the same order (what is computed d
 - Scan row r of a layer reads the downward error of rows r and r + 1 of the layer below (the push-down fused
   into the scan) and its depth-in-body column counters, and overwrites row r's downward error after the layer
   below has read it. So rows ``[r0, r1)`` may run once the layer below has finished its rows up to r1
-  (:func:`rows_needed`): the layer follows the one below, one band behind.
+  (:func:`rows_needed`): the layer follows the one below. Its first band waits one band longer than it
+  must, so the follower stays one to two bands behind and seldom waits again (each wait is a thread
+  wake-up, slow on a loaded machine).
 - Only layers scanned in the same row order can follow: the row order flips every second layer (y reversed
   when ``z & 2``), so layers go in pairs, a pair's second layer one band behind its first, and the next pair
   starts when the second has finished. Two threads do nearly twice the work of one; more cannot help.
@@ -107,6 +109,8 @@ class LayerPipeline:
         for lz, following in enumerate(bool(f) for f in follows):
             for r0, r1 in bands(ny, self.band_rows, following):
                 below = 0 if lz == 0 else rows_needed(r1, ny) if following else ny
+                if following and r0 == 0:  # start a band later than needed: slack, so it seldom waits again
+                    below = min(below + self.band_rows, ny)
                 queues[lz % len(queues)].append(Band(lz, r0, r1, 0 if following else 1, below))
         return queues
 
