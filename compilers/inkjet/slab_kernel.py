@@ -91,7 +91,8 @@ class InkjetKernel:
 
     def run(self, z0: int, nz: int, device: str) -> SlabOutput:
         """Evaluate, allocate and sum fidelity tiles for layers ``[z0, z0 + nz)``."""
-        started = time.perf_counter()
+        clock = time.thread_time if device == "cpu" else time.perf_counter  # CPU: this thread's CPU seconds
+        started = clock()
         state = self._state(device)
         _, ny, nx = self.plan.grid_zyx
         tiles = (nz, -(-ny // TILE), -(-nx // TILE))
@@ -118,7 +119,7 @@ class InkjetKernel:
             host_labels = labels.numpy()
         return SlabOutput(z0, host_labels, sums[0].numpy(), realised, sums[2].numpy(),
                           fractions.numpy() if self.store_fractions else None,
-                          rgba.numpy() if self.store_rgba else None, time.perf_counter() - started, rows, counts)
+                          rgba.numpy() if self.store_rgba else None, clock() - started, rows, counts)
 
 
 def label_counts(realised_tiles: np.ndarray, layer_pixels: int) -> np.ndarray:

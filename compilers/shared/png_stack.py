@@ -153,14 +153,14 @@ def encode_slice(labels: np.ndarray, lut: np.ndarray, compressor: Compressor) ->
 def _encode_and_write(layer: np.ndarray | None, lut: np.ndarray, n_labels: int, compressor: Compressor,
                       path: Path, layer_index: int, rows: np.ndarray | None = None,
                       counts: np.ndarray | None = None) -> tuple[np.ndarray, float, float]:
-    """Worker job: check labels, count them, encode and write one slice; returns label counts and the
-    encode and write seconds.
+    """Worker job: check labels, count them, encode and write one slice; returns label counts, the encode's
+    CPU seconds (this thread's) and the write's wall seconds.
 
     ``rows`` are the layer's PNG scanlines when already prepared elsewhere (the inkjet kernel filters
     them on the device); they must equal :func:`filtered_rows` of the labels. ``counts`` are the layer's
     label counts when the caller knows them; then ``layer`` may be ``None`` (the labels stayed on the device).
     """
-    started = time.perf_counter()
+    started = time.thread_time()  # this thread's CPU seconds: a wall clock would count the cores' other threads
     if counts is None:
         top = int(layer.max())
         if top >= n_labels:
@@ -175,9 +175,9 @@ def _encode_and_write(layer: np.ndarray | None, lut: np.ndarray, n_labels: int, 
     else:
         data = png_from_stream((rows.shape[1] - 1) // 4, rows.shape[0],
                                compressor.compress(memoryview(rows).cast("B")))
-    encoded = time.perf_counter()
+    encode_seconds, written = time.thread_time() - started, time.perf_counter()
     _write_file(path, data)
-    return counts, encoded - started, time.perf_counter() - encoded
+    return counts, encode_seconds, time.perf_counter() - written
 
 
 def _write_file(path: Path, data: bytes) -> None:
