@@ -12,7 +12,7 @@ import numpy as np
 
 from wfab.analysis.requests import AttrRequest, attribute_requests
 from wfab.design.geometry import root_node
-from wfab.errors import DesignError
+from wfab.errors import DesignError, WfabError
 
 from .device import resolve_device
 from .grid import Grid, LayerGrid
@@ -123,6 +123,18 @@ def sample_grid(design, grid: Grid | None = None, attributes: Sequence[str] | No
         return GridSlab(z0, z0 + layers, sdf, out_values, out_defined, _materials(requests))
 
     yield from run_slabs(slabs, run, device, workers, progress, "sample")
+
+
+def prepare_grid_sampling(design, attributes: Sequence[str] | None = None, device: str | None = None) -> None:
+    """Start compiling (or loading from Warp's cache) the kernel :func:`sample_grid` of these attributes
+    runs on ``device``, in the background: the compile then overlaps what the caller does before sampling
+    (imports, reading files); :func:`sample_grid` waits for it. A design that cannot be sampled raises
+    nothing here: the same error comes from :func:`sample_grid`, where the caller reports it."""
+    try:
+        requests = attribute_requests(design, attributes)
+        compiled(root_node(design), requests).prepare_grid(resolve_device(device))
+    except WfabError:
+        return
 
 
 @dataclass

@@ -5,8 +5,9 @@ realization attributes and the translation chain.
 
 Every tab is a session of its own (controls, camera, probe); all share one :class:`~.sampler.SharedSampling`,
 which samples a coarse grid and then a finer one in the background while the page is served and shows its
-progress in every tab. The surface is drawn in the browser (rotation and zoom there, at display rate);
-volume rendering and dragging planes in the view are drawn on the server.
+progress in every tab. The surface and the volume rendering are drawn in the browser (rotation and zoom
+there, at display rate); a volume cut by a section plane and dragging planes in the view are drawn on the
+server.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ import asyncio
 import json
 
 import numpy as np
+
+from wfab.kernels.sampling import prepare_grid_sampling
 
 from .axes3d import axis_geometry, camera_basis
 from .colourbar import bar_for_page
@@ -42,6 +45,7 @@ def format_value(value: list[float] | None, materials: tuple[str, ...] = ()) -> 
 
 def design_host(fields: DesignFields, coarse: int = 48, fine: int = 128) -> SessionHost:
     """The server for ``wfab view DESIGN``: one :class:`DesignApp` per tab over one shared sampling."""
+    prepare_grid_sampling(fields.viewed, [e.key for e in fields.entries], fields.device)  # compiles meanwhile
     import_pyvista()  # here, not first in the sampling thread while a tab's session imports it too
     sampling = SharedSampling(fields, coarse, fine)
     return SessionHost(lambda: DesignApp(fields, sampling), on_start=sampling.start)
@@ -143,10 +147,17 @@ class DesignApp(DesignPage, WebApp):
         return SceneSettings(entry, material, str(state.mode), self.planes(), transfer, axes=bool(state.remote),
                              printed=bool(state.colour_shown) and state.colour_as == "printed")
 
+    def needs_server(self) -> bool:
+        """Whether the server must draw the view: planes dragged in it, or a volume cut by a section plane
+        (vtk.js gets no clipping planes); the surface and an uncut volume are drawn in the browser."""
+        state = self.state
+        cut = any(state[f"plane{i}_on"] for i in range(PLANES))
+        return bool(state.drag_planes) or (state.mode == "volume" and cut)
+
     def redraw(self, **_) -> None:
         """Redraw the scene from the current controls and send it to the browser."""
         state = self.state
-        state.remote = state.mode == "volume" or bool(state.drag_planes)
+        state.remote = self.needs_server()
         if self.image is None:
             return
         camera = self.plotter.camera_position

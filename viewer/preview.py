@@ -14,6 +14,7 @@ import numpy as np
 from PIL import Image
 
 from wfab.errors import DesignError, OutputError
+from wfab.kernels.sampling import prepare_grid_sampling
 
 from .colourbar import bar_strip
 from .fields import DesignFields, display_scalars
@@ -63,14 +64,18 @@ def set_camera(plotter, view: str) -> None:
 def render_preview(design, out: str | Path, attribute: str | None = None, resolution: int = 96,
                    material: str | None = None, window_size: tuple[int, int] = (900, 600),
                    show: bool = False, view: str = "iso") -> Path | None:
-    """Render the preview to ``out`` (PNG, off-screen), or open an interactive window with ``show``."""
-    pv = import_pyvista()
+    """Render the preview to ``out`` (PNG, off-screen), or open an interactive window with ``show``.
+
+    The sampling kernel compiles (or loads) in the background while pyvista and VTK are imported."""
     out = Path(out)
     if not show and not out.parent.is_dir():
         raise OutputError("preview folder does not exist", str(out.parent), "create it first")
     fields = DesignFields(design)
     settings = scene_for_view(fields, attribute, material, view)
-    image = fields.sample_image(resolution, [settings.entry.key] if settings.entry else [])
+    keys = [settings.entry.key] if settings.entry else []
+    prepare_grid_sampling(fields.viewed, keys, fields.device)
+    pv = import_pyvista()
+    image = fields.sample_image(resolution, keys)
     width, height = window_size
     scene_width = width - BAR_WIDTH if not show else width
     plotter = pv.Plotter(off_screen=not show, window_size=(scene_width, height))
