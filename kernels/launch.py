@@ -1,10 +1,11 @@
 """Launching generated kernels: a compiled design evaluates points or grid slabs on a Warp device.
 
-Each of a design's kernels (points, CUDA grid, CPU rows) is a Warp module of its own, compiled when first
-needed on a device: a CPU grid job compiles only the row kernel, a probe only the point kernel, and never
-the kernel of the other device (before, the three compiled together, about three times the work). Grid
-jobs start the kernel's compile in the background while the first slab prepares its inputs (a mesh's
-column rays compile and run meanwhile), so two cores compile at once.
+Each of a design's kernels (points; on the CPU flat voxels or rows, see :mod:`wfab.kernels.cpu_kernels`;
+the CUDA grid) is a Warp module of its own, compiled when first needed on a device: a CPU grid job
+compiles only the grid kernel it runs, a probe only the point kernel, and never the kernels of the other
+device (before, all compiled together, three times the work). On the CPU a grid job starts its kernel's
+compile in the background (:meth:`CompiledDesign.prepare_grid`) while the caller goes on (imports, the
+first slab's inputs: a mesh's column rays compile and run meanwhile), so two cores compile at once.
 """
 
 from __future__ import annotations
@@ -76,16 +77,22 @@ class CompiledDesign:
             return self._device_params[device]
 
     def start_loading(self, name: str, device: str) -> Future:
-        """Compile (or load from Warp's cache) kernel ``name`` for ``device`` in a background thread, once."""
+        """Compile (or load from Warp's cache) kernel ``name`` for ``device``, once: on the CPU in a
+        background thread; on CUDA here, in the calling thread (as before, where the device context is)."""
         with self._lock:
             key = (name, device)
-            if key not in self._loads:
-                future: Future = Future()
-                self._loads[key] = future
-                thread = threading.Thread(target=_load_into, args=(future, getattr(self.module, name), device),
-                                          name=f"wfab-load-{name}", daemon=True)
-                thread.start()
-            return self._loads[key]
+            future = self._loads.get(key)
+            if future is None:
+                future = self._loads[key] = Future()
+                kernel = getattr(self.module, name)
+                if device == "cpu":
+                    threading.Thread(target=_load_into, args=(future, kernel, device), name=f"wfab-load-{name}",
+                                     daemon=True).start()
+                    return future
+            else:
+                return future
+        _load_into(future, kernel, device)
+        return future
 
     def kernel(self, name: str, device: str):
         """Kernel ``name``, loaded on ``device`` (waits for a compile under way)."""
