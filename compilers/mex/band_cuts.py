@@ -108,15 +108,22 @@ def _without_first(ranges: list[tuple[int, int]]) -> list[tuple[int, int]]:
     return ([(start + 1, stop)] if stop > start + 1 else []) + rest
 
 
-def _indices(ranges: list[tuple[int, int]]) -> np.ndarray:
-    return np.concatenate([np.arange(start, stop) for start, stop in ranges])
+def _indices(pieces: list[list[tuple[int, int]]]) -> tuple[np.ndarray, np.ndarray]:
+    """The point indices of every piece (its ranges one after the other), all pieces concatenated, and the
+    number of points of each."""
+    ranges = [r for piece in pieces for r in piece]
+    starts = np.array([a for a, _ in ranges], np.int64)
+    lengths = np.array([b - a for a, b in ranges], np.int64)
+    per_piece = np.array([len(piece) for piece in pieces], np.int64)
+    sizes = np.add.reduceat(lengths, np.concatenate([[0], np.cumsum(per_piece)[:-1]])) if len(pieces) \
+        else np.zeros(0, np.int64)
+    return _runs(starts, lengths), sizes
 
 
 def _lengths(flat: np.ndarray, pieces: list[list[tuple[int, int]]]) -> list[float]:
     """Each piece's length (mm), to the bit as ``norm(diff(points)).sum()`` gives it."""
-    index = [_indices(r) for r in pieces]
-    sizes = np.array([len(i) for i in index])
-    points = flat[np.concatenate(index)]
+    index, sizes = _indices(pieces)
+    points = flat[index]
     steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
     ends = np.cumsum(sizes) - 1
     within = np.ones(len(steps), bool)
@@ -140,9 +147,8 @@ def _merge_short(pieces: list, lengths: list[float], min_piece: float) -> list:
 
 def _assembled(paths: list[ToolPath], flat: np.ndarray, pieces: list[list]) -> list[list[tuple[int, ToolPath]]]:
     """The pieces' points with near-duplicate points dropped, as open paths of their path's kind."""
-    index = [_indices(r) for group in pieces for _, r in group]
-    sizes = np.array([len(i) for i in index])
-    points = flat[np.concatenate(index)]
+    index, sizes = _indices([r for group in pieces for _, r in group])
+    points = flat[index]
     starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
     ends = starts + sizes - 1
     keep = np.ones(len(points), bool)

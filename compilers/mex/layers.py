@@ -177,7 +177,7 @@ def planar_sdf(sdf: np.ndarray, frame: LayerFrame, depth: float) -> np.ndarray:
     keep = near[rows // BLOCK, cols // BLOCK]
     rows, cols = rows[keep], cols[keep]
     centres = frame.to_mm(np.column_stack([rows, cols]).astype(np.float64))
-    distance, _ = cKDTree(points).query(centres, distance_upper_bound=cap)
+    distance, _ = cKDTree(points).query(centres, distance_upper_bound=cap, workers=-1)  # (same result on any count)
     planar = np.where(band, -cap, sdf).astype(np.float32)
     planar[rows, cols] = -np.minimum(distance, cap)
     return planar

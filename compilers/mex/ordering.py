@@ -75,7 +75,8 @@ def _nearest_neighbour(group: list[ToolPath], here: np.ndarray, seam: str, temps
     return chain
 
 
-PRECOMPUTED = 600  # paths in a group up to which the distances between their ends are computed at once
+PRECOMPUTED = 120  # paths in a group up to which the distances between their ends are computed at once (beyond,
+# the per-step work is dominated by the arithmetic, which the table would only repeat)
 
 
 class _EndDistances:
