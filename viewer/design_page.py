@@ -43,8 +43,10 @@ class DesignPage:
                                ("printed", "predicted print (inkjet model)")])
         with self.row("Show"):
             with html.Select(v_model=("mode",), id="mode", style=SELECT_STYLE):
-                options(html, [("surface", "surface (drawn in the browser)"),
-                               ("volume", "volume rendering (drawn on the server)")])
+                options(html, [("surface", "surface"), ("volume", "volume rendering")])
+        html.Div("{{ remote ? 'drawn on the server (a cut volume, or planes dragged in the view)' : "
+                 "'drawn in the browser: rotate and zoom there' }}", id="drawn_where",
+                 style="font-size: 11px; color: #666; margin: 0 0 4px 96px;")
         self.camera_buttons()
 
     def _slider(self, label: str, name: str, maximum: int, text: str = "", disabled: str = "false") -> None:

@@ -202,7 +202,7 @@ def clear_display_scalars(image) -> None:
 
 
 def _add_volume(plotter, image, settings: SceneSettings, clim) -> None:
-    pv_image = image.copy(deep=False)
+    pv_image = _bare_grid(image)  # only the array drawn: the browser is sent the volume's every array
     inside = np.asarray(image.point_data["sdf"]) <= 0
     tf = settings.transfer
     if "rgb" in image.point_data:
@@ -223,6 +223,13 @@ def _add_volume(plotter, image, settings: SceneSettings, clim) -> None:
     actor.GetProperty().SetScalarOpacityUnitDistance(float(min(image.spacing)))
     _smooth_sampling(actor.GetMapper(), float(min(image.spacing)))
     _clip_volume(actor, settings.planes)
+
+
+def _bare_grid(image):
+    """A grid with ``image``'s points and no arrays."""
+    import pyvista as pv
+
+    return pv.ImageData(dimensions=image.dimensions, spacing=image.spacing, origin=image.origin)
 
 
 def _smooth_sampling(mapper, voxel: float) -> None:

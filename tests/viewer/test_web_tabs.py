@@ -1,7 +1,8 @@
 """``wfab view DESIGN`` in two browser contexts of different sizes at once (headless Chromium): each tab has
 its own state (attribute, camera, probe, picture), a new tab starts fresh, a square box is drawn square in
 both, "geometry only" shows no attribute colours, the colour bar never covers the object in any preset
-view, a preset re-applies after rotating in the browser, and the probe marks where it landed."""
+view, a preset re-applies after rotating in the browser, the probe marks where it landed, a volume is drawn in
+the browser until a plane cuts it, and a burst of redraws leaves no page error."""
 
 import json
 import time
@@ -219,6 +220,26 @@ def test_predicted_print_marks_what_the_printer_cannot_show(tabs):
     assert near(body(printed), (0, 255, 0), 40) < near(body(requested), (0, 255, 0), 40) / 4  # not the green asked
     assert "out of gamut" in page.inner_text("#caption")
     page.select_option("#colour_as", "requested")
+
+
+def test_volume_rendering_is_drawn_in_the_browser_until_a_plane_cuts_it(tabs):
+    page = tabs[1]
+    page.select_option("#attribute", "shore_hardness:scalar")
+    page.click("#camera_top")
+    surface = wait_for_picture(page, lambda p: coloured(p).sum() > 5000 and abs(aspect(p) - 1) < 0.06)
+    page.select_option("#mode", "volume")
+    volume = wait_for_picture(page, lambda p: (np.abs(p - surface).max(axis=-1) > 30).mean() > 0.02)
+    assert "drawn in the browser" in page.inner_text("#drawn_where")
+    assert page.locator("#view canvas").count() == 1  # vtk.js's canvas (the server's view is an image)
+    left, top, right, bottom = object_box(surface)
+    face = (slice(top + 6, bottom - 6), slice(left + 6, right - 6))
+    assert volume[face].mean() > surface[face].mean() + 10  # seen through: lighter than the opaque lit face
+    page.check("#plane0_on")  # a cut volume: the server draws it
+    page.wait_for_function("document.querySelector('#drawn_where').innerText.includes('server')")
+    wait_for_picture(page, lambda p: coloured(p).sum() > 2000)
+    page.uncheck("#plane0_on")
+    page.select_option("#mode", "surface")
+    page.wait_for_function("document.querySelector('#drawn_where').innerText.includes('browser')")
 
 
 def test_a_tab_keeps_applying_scenes_after_many_redraws(tabs):
