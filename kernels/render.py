@@ -94,7 +94,8 @@ class TargetKernel:
     lines before the design is evaluated, ending inside the loop where ``i, j, k`` are set (``{centre}``
     stands for the voxel-centre expression, ``{accumulators}`` for ``accumulators``); ``epilogue`` the
     per-voxel lines after it (they see the design's ``sdf`` and value expressions); ``tail`` the lines after
-    the loop; ``depth`` the indentation of the per-voxel lines inside ``head``.
+    the loop; ``depth`` the indentation of the per-voxel lines inside ``head``; ``after_voxels`` lines after
+    the innermost loop, at its level (inside the loops around it).
     """
 
     name: str
@@ -105,6 +106,7 @@ class TargetKernel:
     accumulators: str = ""
     depth: int = 0
     imports: tuple[ModuleType, ...] = ()
+    after_voxels: str = ""
 
 
 def render_target_kernel(program: Program, target: TargetKernel) -> str:
@@ -112,6 +114,8 @@ def render_target_kernel(program: Program, target: TargetKernel) -> str:
     head = target.head.format(centre=VOXEL_CENTRE.replace("\n", "\n" + " " * target.depth),
                               accumulators=target.accumulators)
     inner = textwrap.indent("\n".join([*program.lines, *target.epilogue]), " " * (4 + target.depth))
+    if target.after_voxels:
+        inner += "\n" + textwrap.indent(target.after_voxels, " " * target.depth)
     kernel = (f"@wp.kernel\ndef {target.name}(\n    {target.signature.format(extra=extra_signature(program))},\n):\n"
               + textwrap.indent(head, "    ") + "\n" + inner + "\n" + textwrap.indent(target.tail, "    "))
     return module_header(program, tuple(module.__name__ for module in target.imports)) + "\n\n" + kernel

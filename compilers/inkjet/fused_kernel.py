@@ -1,11 +1,14 @@
 """The fused inkjet kernel: design evaluation, colour lookup, material allocation and fidelity sums in one
 pass over a slab, rendered around the design's lowered program.
 
-One thread owns one ``tile x tile`` column patch of one layer: it evaluates the design at each voxel
-centre, turns the requested fractions (or RGBA through the colour table) into one label, and accumulates
-the patch's fidelity sums (inside count, realised counts, requested sums) in a fixed order — so the sums
-are identical on every device and no atomics race. Labels: 0 outside, ``m + 1`` material m, 255 where
-the body requires fractions that are undefined (the compiler reports those with the node and point).
+One thread owns one ``tile x tile`` column patch of one layer (CUDA), or on the CPU a strip ``tile`` voxels
+wide across the whole layer (``strips``: the memoised chain below then runs once per grid column, not once
+per patch column): it evaluates the design at each voxel centre, turns the requested fractions (or RGBA
+through the colour table) into one label, and accumulates each patch's fidelity sums (inside count,
+realised counts, requested sums) in one fixed order (columns, then rows; a strip takes a patch's sums up
+again where its previous column left them), so the sums are identical on every device and no atomics race.
+Labels: 0 outside, ``m + 1`` material m, 255 where the body requires fractions that are undefined (the
+compiler reports those with the node and point).
 
 Loop-invariant code motion: the design's statements are hoisted to the cheapest loop level they allow (once
 per thread when they read only numbers and the layer, once per column when they read the column's x, else
@@ -51,6 +54,20 @@ for i in range(tx * tile, wp.min(tx * tile + tile, nx)):
     for j in range(ty * tile, wp.min(ty * tile + tile, ny)):
         py = <py>
         p = wp.vec3(px, py, pz)"""
+STRIP_HEAD = """k, tx = wp.tid()
+pz = <pz>
+{per_thread}
+for i in range(tx * tile, wp.min(tx * tile + tile, nx)):
+    px = <px>
+{per_column}
+    for ty in range((ny + tile - 1) / tile):
+        count_inside = int(0)
+{accumulators}
+        if i > tx * tile:
+{reload}
+        for j in range(ty * tile, wp.min(ty * tile + tile, ny)):
+            py = <py>
+            p = wp.vec3(px, py, pz)"""
 IMPORTS = (hashing, blue_noise, color)  # the @wp.funcs the epilogue calls
 
 ALLOCATE = """\
@@ -210,25 +227,39 @@ def _fractions_lines(program: Program, key: str, color: bool) -> tuple[list[str]
     return lines, len(value.comps)
 
 
-def _head(per_thread: list[str], per_column: list[str]) -> str:
+def _reload_sums(n: int) -> list[str]:
+    """A strip's patch sums taken up where its previous column left them."""
+    lines = ["count_inside = int(inside_count[k, ty, tx])"]
+    lines += [f"acc_w{m} = wanted[k, ty, tx, {m}]" for m in range(n)]
+    return lines + [f"acc_r{m} = int(realised[k, ty, tx, {m}])" for m in range(n)]
+
+
+def _head(per_thread: list[str], per_column: list[str], strips: bool = False, n: int = 0) -> str:
     """The loop head with the hoisted statements in place (braces escaped for the later format)."""
     def block(lines: list[str], depth: int) -> str:
         return "\n".join(" " * depth + line.replace("{", "{{").replace("}", "}}") for line in lines)
 
-    head = LOOP_HEAD.replace("{per_thread}", block(per_thread, 0)).replace("{per_column}", block(per_column, 4))
+    head = STRIP_HEAD.replace("{reload}", block(_reload_sums(n), 12)) if strips else LOOP_HEAD
+    head = head.replace("{per_thread}", block(per_thread, 0)).replace("{per_column}", block(per_column, 4))
     for axis, expression in zip("xyz", centre_components(), strict=True):
         head = head.replace(f"<p{axis}>", expression)
     return head
 
 
-def render_inkjet_module(program: Program, key: str, color: bool) -> str:
-    """Module source with the ``inkjet_tiles`` kernel for attribute ``key`` (fractions or RGBA)."""
+def render_inkjet_module(program: Program, key: str, color: bool, strips: bool = False) -> str:
+    """Module source with the ``inkjet_tiles`` kernel for attribute ``key`` (fractions or RGBA): launched over
+    (layers, patch rows, patch columns), or with ``strips`` over (layers, patch columns) (the CPU's)."""
     fraction_lines, n = _fractions_lines(program, key, color)
     per_thread, per_column, per_voxel = hoist(program.lines)
     column_names = {line.split(" = ", 1)[0] for line in per_column}
     memo_init, per_voxel = memoise_chain(per_voxel, program_outputs(program, key), column_names)
-    accumulators = "\n".join(f"acc_w{m} = wp.float64(0.0)\nacc_r{m} = int(0)" for m in range(n))
-    target = TargetKernel("inkjet_tiles", SIGNATURE, _head(per_thread + memo_init, per_column),
-                          (*fraction_lines, *_allocate_lines(n)), tail=_store_sums(n), accumulators=accumulators,
-                          depth=8, imports=IMPORTS)
+    accumulators = [f"acc_w{m} = wp.float64(0.0)\nacc_r{m} = int(0)" for m in range(n)]
+    head = _head(per_thread + memo_init, per_column, strips, n)
+    if strips:
+        indented = "\n".join(" " * 8 + line for text in accumulators for line in text.splitlines())
+        target = TargetKernel("inkjet_tiles", SIGNATURE, head, (*fraction_lines, *_allocate_lines(n)),
+                              accumulators=indented, depth=12, imports=IMPORTS, after_voxels=_store_sums(n))
+    else:
+        target = TargetKernel("inkjet_tiles", SIGNATURE, head, (*fraction_lines, *_allocate_lines(n)),
+                              tail=_store_sums(n), accumulators="\n".join(accumulators), depth=8, imports=IMPORTS)
     return render_target_kernel(replace(program, lines=per_voxel), target)

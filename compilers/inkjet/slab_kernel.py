@@ -45,21 +45,23 @@ class SlabOutput:
 class InkjetKernel:
     """The design's fused inkjet kernel, loaded once, with its per-device inputs."""
 
-    def __init__(self, plan: InkjetPlan, keep_fractions: bool = False, host_labels: bool = True):
+    def __init__(self, plan: InkjetPlan, keep_fractions: bool = False, host_labels: bool = True,
+                 strips: bool | None = None):
         """``host_labels=False``: a consumer that needs only the scanlines and label counts (the PNG stack);
         where the scanlines are made on the device, the labels then stay there (a CUDA compile copies back a
-        quarter of the bytes and the host makes no pass over them)."""
+        quarter of the bytes and the host makes no pass over them). ``strips``: one thread per strip of
+        patches (None: on the CPU) or per patch (CUDA's layout); both give the same outputs."""
         init_warp()
         self.plan = plan
         requests = attribute_requests(plan.design, [plan.attribute])
         self.program = lower(plan.design.node, requests, grid_mode=True, sign_only=True)
-        key = requests[0].key
-        self.module = load_generated(render_inkjet_module(self.program, key, plan.color))
+        self._render = lambda strips: render_inkjet_module(self.program, requests[0].key, plan.color, strips)
         self.method = METHODS[plan.options.dither]
         self.k = 6 if plan.color else requests[0].width
         self.store_fractions = keep_fractions or plan.options.dither == "error-diffusion"
         self.store_rgba = plan.color and plan.options.fidelity
         self.labels_stay = not (host_labels or plan.color or self.store_fractions) and plan.scanlines_on_device
+        self.strips = strips
         self._device_state: dict[str, dict] = {}
         self._lock = threading.Lock()
 
@@ -79,10 +81,12 @@ class InkjetKernel:
         if self.plan.color:
             model = model_for_options(options)
             table = np.asarray(model.table, np.float32)
-        wp.load_module(self.module, device=device)
+        strips = self.strips if self.strips is not None else not wp.get_device(device).is_cuda
+        module = load_generated(self._render(strips))
+        wp.load_module(module, device=device)
         params = np.asarray(self.program.params or [0.0], np.float32)
         scanlines = ScanlineFilter(palette_rgba(self.plan.materials), device) if self.plan.scanlines_on_device else None
-        return {"scanlines": scanlines,
+        return {"scanlines": scanlines, "kernel": module.inkjet_tiles, "strips": strips,
                 "params": wp.array(params, dtype=wp.float32, device=device),
                 "thresholds": wp.array(thresholds, dtype=wp.float32, device=device),
                 "offset": wp.vec3i(*offset),
@@ -104,7 +108,7 @@ class InkjetKernel:
                 wp.zeros(tiles + (self.k,), dtype=wp.int64, device=device),
                 wp.zeros(tiles + (self.k,), dtype=wp.float64, device=device)]
         grid, options = self.plan.grid, self.plan.options
-        wp.launch(self.module.inkjet_tiles, dim=tiles, device=device, inputs=[
+        wp.launch(state["kernel"], dim=(nz, tiles[2]) if state["strips"] else tiles, device=device, inputs=[
             wp.vec3(*grid.origin), wp.vec3(*grid.voxel), int(z0), int(ny), int(nx), TILE, state["params"],
             self.method, wp.uint32(int(options.seed) & 0xFFFFFFFF), state["thresholds"], state["offset"],
             state["table"], labels, fractions, rgba, int(self.store_fractions), int(self.store_rgba), *sums,
