@@ -6,16 +6,27 @@ the writer): share of the body's path within +-2 and +-3 degC of the request, M1
 throughput; and the print-time cost against the same part printed at one hardness (the uniform print, 75 A).
 A first small compile loads the kernels outside the timing. Usage:
 python bench/bench_mex.py [--device cpu|cuda] [--jobs bar,insole] [--coarse]
+
+``--compare OLD_SITE`` instead times the CLI, ``wfab compile examples/13_insole.py --target mex --workflow
+foaming-tpu``, alternating the code installed at OLD_SITE (run with ``PYTHONPATH=OLD_SITE`` from a folder
+outside the checkout) and this checkout, ``--rounds`` times each: per run the whole process's wall and CPU
+seconds (user + system), its peak RSS, the compile's per-stage times (report.json) and the G-code's SHA-256;
+then the ratios old / new of the medians and the load average before and after. The two G-codes must be
+byte-identical (the run fails otherwise):
+python bench/bench_mex.py --compare /tmp/base-site [--rounds 3] [--example 13_insole.py]
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import os
 import resource
 import runpy
+import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -36,7 +47,13 @@ def main() -> None:
     parser.add_argument("--device", default=None)
     parser.add_argument("--jobs", default="bar,insole")
     parser.add_argument("--coarse", action="store_true")
+    parser.add_argument("--compare", metavar="OLD_SITE", help="alternate the code at OLD_SITE and this checkout")
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--example", default=JOBS["insole"])
     args = parser.parse_args()
+    if args.compare:
+        compare(Path(args.compare), args.rounds, args.example, args.device or "cpu")
+        return
     thermal = json.loads((ROOT / "compilers" / "mex" / "data" / "generic_marlin.json").read_text())["thermal"]
     with tempfile.TemporaryDirectory() as folder:
         warm = wf.box((20, 10, 1)).with_attribute("shore_hardness", 70.0)
@@ -80,6 +97,61 @@ def _print(name: str, graded: dict, uniform: dict) -> None:
           f"{graded['melt']:.2f} mm3/s; {graded['retractions']} retractions")
     print(f"  print time {graded['seconds'] / 60:.1f} min vs uniform {uniform['seconds'] / 60:.1f} min "
           f"({graded['seconds'] / uniform['seconds']:.3f}x); uniform compile {uniform['wall']:.2f} s wall")
+
+
+def compare(old_site: Path, rounds: int, example: str, device: str) -> None:
+    """Old and new CLI compiles of ``example``, alternating, in fresh processes (see the module docstring)."""
+    load_before = os.getloadavg()
+    runs = {"old": [], "new": []}
+    with tempfile.TemporaryDirectory() as folder:
+        for name in ("old", "new"):  # warm: kernels compiled and cached before anything is timed
+            _cli(name, old_site, ROOT / "examples" / "01_sphere.py", Path(folder) / f"warm-{name}", device)
+        for i in range(rounds):
+            for name in (("old", "new") if i % 2 == 0 else ("new", "old")):
+                run = _cli(name, old_site, ROOT / "examples" / example, Path(folder) / f"{name}-{i}", device)
+                runs[name].append(run)
+                print(f"{name} round {i}: {run['wall']:.2f} s wall, {run['cpu']:.2f} CPU-s, peak RSS "
+                      f"{run['rss_mib']:.0f} MiB, load {run['load']:.1f}; stages {json.dumps(run['stages'])}",
+                      flush=True)
+    hashes = {r["sha256"] for r in runs["old"] + runs["new"]}
+    med = {name: {k: statistics.median(r[k] for r in rs) for k in ("wall", "cpu", "rss_mib")}
+           for name, rs in runs.items()}
+    stages = {name: {k: statistics.median(r["stages"][k] for r in rs) for k in rs[0]["stages"]}
+              for name, rs in runs.items()}
+    print(f"{example} to G-code, medians of {rounds} (old = {old_site}, new = {ROOT}):")
+    for key, unit in (("wall", "s wall"), ("cpu", "CPU-s"), ("rss_mib", "MiB peak RSS")):
+        print(f"  {key}: old {med['old'][key]:.2f}, new {med['new'][key]:.2f} {unit}; old/new "
+              f"{med['old'][key] / max(med['new'][key], 1e-9):.2f}x")
+    print("  stages (s), old -> new: " + ", ".join(f"{k} {stages['old'][k]:.2f} -> {stages['new'][k]:.2f}"
+                                                for k in stages["old"]))
+    print(f"  G-code identical: {len(hashes) == 1} ({sorted(hashes)[0][:16]}); load average before "
+          f"{load_before[0]:.1f} / {load_before[1]:.1f}, after {os.getloadavg()[0]:.1f} / {os.getloadavg()[1]:.1f}")
+    if len(hashes) != 1:
+        raise SystemExit("the old and new G-code differ")
+
+
+def _cli(name: str, old_site: Path, design: Path, out: Path, device: str) -> dict:
+    """One ``wfab compile`` in a fresh process: the old code from ``old_site``, else this checkout."""
+    env = dict(os.environ)
+    env.pop("PYTHONPATH", None)
+    if name == "old":
+        env["PYTHONPATH"] = str(old_site)
+    command = [sys.executable, "-m", "wfab", "compile", str(design), "--target", "mex", "--workflow", "foaming-tpu",
+               "-o", str(out), "--device", device, "--quiet"]
+    load = os.getloadavg()[0]
+    start = time.perf_counter()
+    child = subprocess.Popen(command, cwd=tempfile.gettempdir(), env=env, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(child.pid, 0)
+    wall = time.perf_counter() - start
+    errors = child.stderr.read().decode()
+    child.stderr.close()
+    if status != 0:
+        raise SystemExit(f"{name}: wfab compile failed: {errors.strip()[-400:]}")
+    report = json.loads((out / "report.json").read_text())
+    return {"wall": wall, "cpu": usage.ru_utime + usage.ru_stime, "rss_mib": usage.ru_maxrss / 1024, "load": load,
+            "stages": report.get("stage_seconds", {}),
+            "sha256": hashlib.sha256((out / "print.gcode").read_bytes()).hexdigest()}
 
 
 if __name__ == "__main__":

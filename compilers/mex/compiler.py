@@ -16,8 +16,10 @@ from __future__ import annotations
 import copy
 import json
 import math
+import threading
 import time
 from collections import defaultdict
+from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +29,7 @@ from wfab.compilers.contract import Compiler, Manifest, Progress, no_progress, r
 from wfab.compilers.staging import staged_output
 from wfab.design.geometry import root_node
 from wfab.errors import PlanError
+from wfab.kernels.device import resolve_device
 
 from .bands import BandField, band_order, connect_chains, filled, split_paths
 from .batch import accumulate, path_sums
@@ -45,6 +48,7 @@ from .paths import (
     SPEED_KEY,
     ToolPath,
 )
+from .pipeline import planned_ahead
 from .planning import MexOptions, MexPlan, make_plan, required_attributes
 from .process import PathMoves, bead_area, bead_spacing, layer_moves
 from .realised import flow_of_temperature, intent_of_temperature
@@ -128,6 +132,8 @@ class MexRun:
         self.intent_of = intent_of_temperature(plan.design) if plan.fields.has_temperature else None
         self.report = ProcessReport(tolerance=o.process_tolerance)
         self.times = defaultdict(float)
+        self.ahead_times = defaultdict(float)  # the planning thread's (see :mod:`.pipeline`)
+        self.warp_lock = threading.Lock() if resolve_device(plan.options.device) != "cpu" else nullcontext()
         self.position = np.zeros(2)
         self.tool = 0
         self.mixer = MixingModel(float(p.mixing.get("chamber_mm3", 0.0)), o.fraction_tol) if p.mixing else None
@@ -138,8 +144,8 @@ class MexRun:
         with open(path, "w", newline="\n") as stream:
             self.writer = GcodeWriter(stream, self.plan.profile, self.plan.offset)
             pending = None
-            for window in self._windows():
-                job = self._layer(window)
+            for window, planned, cut in planned_ahead(self._windows(), self._plan_ahead):
+                job = self._layer(window, planned, cut)
                 if window.index == 0:
                     self._header(job)
                 if pending is not None:
@@ -154,7 +160,7 @@ class MexRun:
             check_realised(report, self.plan)
             self.writer.comment("wfab process report\n" + json.dumps(report, indent=1))
             self.writer.flush()
-        report["stage_seconds"] = {k: round(self.times[k], 3) for k in STAGES}
+        report["stage_seconds"] = {k: round(self.times[k] + self.ahead_times[k], 3) for k in STAGES}
         report["wall_seconds"] = round(time.perf_counter() - started, 3)
         return report
 
@@ -162,14 +168,33 @@ class MexRun:
         plan = self.plan
         samples = wf.sample_layers(plan.design, plan.grid, list(plan.layer_attributes), device=plan.options.device)
         below, above = plan.options.bottom_layers, plan.options.top_layers
-        stream = layer_windows(self._with_planar(samples), below, above)
+        stream = layer_windows(self._with_planar(self._locked(samples)), below, above)
         while True:
             tick = time.perf_counter()
             window = next(stream, None)
-            self.times["layer grids"] += time.perf_counter() - tick
+            self.ahead_times["layer grids"] += time.perf_counter() - tick
             if window is None:
                 return
             yield window
+
+    def _locked(self, samples):
+        """The layer samples, each taken holding the Warp lock (off the CPU, one thread launches at a time;
+        on the CPU the sampler runs its own thread pool)."""
+        while True:
+            with self.warp_lock:
+                sample = next(samples, None)
+            if sample is None:
+                return
+            yield sample
+
+    def _plan_ahead(self, window) -> tuple:
+        """What a layer's order does not change, planned in the planning thread: paths and their band cuts."""
+        tick = time.perf_counter()
+        planned = plan_layer(window, self.frame, self.settings, float(self.plan.stack.height[window.index]))
+        tick = self._stage("contours and infill", tick, self.ahead_times)
+        cut = self._cut(window, planned.paths)
+        self._stage("ordering", tick, self.ahead_times)
+        return window, planned, cut
 
     def _check_printed(self) -> None:
         if not any(self.report.length_by_type.get(kind, 0) > 0 for kind in (EXTERNAL_PERIMETER, PERIMETER)):
@@ -214,22 +239,22 @@ class MexRun:
         xs = np.linspace(lo[0], lo[0] + plan.grid.shape_xy[0] * plan.grid.pitch_xy[0], 64)
         ys = np.linspace(lo[1], lo[1] + plan.grid.shape_xy[1] * plan.grid.pitch_xy[1], 64)
         pts = np.array([(x, y, plan.stack.z_mid[0]) for x in xs for y in ys])
-        res = wf.sample(plan.design, pts, ["temperature"], device=plan.options.device)
+        with self.warp_lock:
+            res = wf.sample(plan.design, pts, ["temperature"], device=plan.options.device)
         inside = (res.sdf <= 0) & res.defined["temperature"]
         values = res.values["temperature"][inside]
         return float(np.round(values.mean(), 1)) if values.size else plan.profile.temperatures["nozzle"]
 
-    def _layer(self, window) -> dict:
-        """Plan one layer up to its timeline (paths, order, sampled moves); written by :meth:`_finish`."""
+    def _layer(self, window, planned: LayerPaths, cut: tuple) -> dict:
+        """Order a planned layer and take it up to its timeline (sampled moves); written by :meth:`_finish`."""
         plan = self.plan
         tick = time.perf_counter()
-        planned = plan_layer(window, self.frame, self.settings, float(plan.stack.height[window.index]))
         self._note_layer(window, planned)
-        tick = self._stage("contours and infill", tick)
         start = self.position.copy()
-        paths = self._ordered(window, planned.paths)
+        paths = self._ordered(window, *cut)
         tick = self._stage("ordering", tick)
-        moves = layer_moves(plan.design, paths, float(window.sample.z), plan.fields, plan.options.device)
+        with self.warp_lock:
+            moves = layer_moves(plan.design, paths, float(window.sample.z), plan.fields, plan.options.device)
         if window.index == 0 and not plan.fields.has_temperature:
             for m in moves:
                 m.temperature[:] = plan.profile.temperatures["first_layer_nozzle"]
@@ -309,9 +334,9 @@ class MexRun:
         self.report.add_mix(timeline["fractions"][body], delivered[body], timeline["length"][body], len(mixes))
         return mixes
 
-    def _stage(self, name: str, tick: float) -> float:
+    def _stage(self, name: str, tick: float, times: dict | None = None) -> float:
         now = time.perf_counter()
-        self.times[name] += now - tick
+        (self.times if times is None else times)[name] += now - tick
         return now
 
     def _note_layer(self, window, planned: LayerPaths) -> None:
@@ -322,7 +347,8 @@ class MexRun:
             self.report.overhang_mm2 += planned.overhang_mm2
             self.report.overhang_layers += 1
 
-    def _ordered(self, window, paths: list[ToolPath]) -> list[ToolPath]:
+    def _cut(self, window, paths: list[ToolPath]) -> tuple:
+        """Paths on their tools (multi-tool printers), the layer's band field and the paths cut into bands."""
         values = window.sample.values
         p = self.plan.profile
         if p.tools and "volume_fractions" in values:
@@ -330,8 +356,13 @@ class MexRun:
             paths = assign_tools(paths, np.nan_to_num(values["volume_fractions"]) @ matrix, self.frame,
                                  self.plan.width)
         band = None if p.tools else self._band_field(window)
+        width = self.plan.width
+        pieces = split_paths(paths, band, self.frame, 0.5 * width, 2.0 * width) if band is not None else None
+        return paths, band, pieces
+
+    def _ordered(self, window, paths: list[ToolPath], band: BandField | None, pieces) -> list[ToolPath]:
         if band is not None:
-            ordered = self._banded(window, paths, band)
+            ordered = self._banded(window, pieces, band)
         else:
             ordered = self._unbanded(window, paths)
         if ordered:
@@ -348,12 +379,11 @@ class MexRun:
             return BandField(filled((values["volume_fractions"] @ matrix)[..., 0]), o.fraction_band)
         return None
 
-    def _banded(self, window, paths: list[ToolPath], band: BandField) -> list[ToolPath]:
+    def _banded(self, window, pieces: list[tuple[int, ToolPath]], band: BandField) -> list[ToolPath]:
         """Band by band in monotone order (see :mod:`.bands`); inside a band the nearest piece comes next,
         whatever its feature (a band is a strip across the part: feature by feature it would be crossed
         several times)."""
-        width, seam = self.plan.width, self.plan.options.seam
-        pieces = split_paths(paths, band, self.frame, 0.5 * width, 2.0 * width)
+        seam = self.plan.options.seam
         skirt = [q for _, q in pieces if q.kind == SKIRT]
         here = self.position
         ordered = order_layer(skirt, here, seam) if skirt else []

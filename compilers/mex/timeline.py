@@ -34,6 +34,8 @@ class LayerArrays:
     @classmethod
     def of(cls, moves: list[PathMoves]) -> LayerArrays:
         counts = np.array([len(m.length) for m in moves], np.int64)
+        if not moves:
+            return cls(counts, counts.copy(), np.zeros(0), np.zeros(0), np.zeros(0))
         return cls(counts, np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64),
                    np.concatenate([m.length for m in moves]), np.concatenate([m.temperature for m in moves]),
                    np.concatenate([m.flow for m in moves]))
