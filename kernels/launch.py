@@ -22,6 +22,7 @@ from .codegen import AttrRequest, Program, lower
 from .cpu_kernels import VOXEL_LIMIT, render_row_kernel, render_voxel_kernel, voxel_kernel_fits
 from .device import init_warp
 from .module_cache import load_generated
+from .module_loads import start_loading
 from .render import render_module
 
 KERNEL_DECORATOR = "@wp.kernel\n"
@@ -63,7 +64,6 @@ class CompiledDesign:
                                        + render_row_kernel(self.grid_program)
                                        + (render_voxel_kernel(self.grid_program) if self.flat else ""))
         self.module = load_generated(self.source)
-        self._loads: dict[tuple[str, str], Future] = {}
         self.params = np.asarray(self.program.params or [0.0], dtype=np.float32)
         self.width = sum(r.width for r in self.requests)
         self._device_params: dict[str, wp.array] = {}
@@ -78,21 +78,8 @@ class CompiledDesign:
 
     def start_loading(self, name: str, device: str) -> Future:
         """Compile (or load from Warp's cache) kernel ``name`` for ``device``, once: on the CPU in a
-        background thread; on CUDA here, in the calling thread (as before, where the device context is)."""
-        with self._lock:
-            key = (name, device)
-            future = self._loads.get(key)
-            if future is None:
-                future = self._loads[key] = Future()
-                kernel = getattr(self.module, name)
-                if device == "cpu":
-                    threading.Thread(target=_load_into, args=(future, kernel, device), name=f"wfab-load-{name}",
-                                     daemon=True).start()
-                    return future
-            else:
-                return future
-        _load_into(future, kernel, device)
-        return future
+        background thread; on CUDA here, in the calling thread (see :mod:`wfab.kernels.module_loads`)."""
+        return start_loading(getattr(self.module, name), device)
 
     def kernel(self, name: str, device: str):
         """Kernel ``name``, loaded on ``device`` (waits for a compile under way)."""
@@ -102,6 +89,10 @@ class CompiledDesign:
         """Upload the parameters and start loading the grid kernel of ``device`` (slabs wait for it)."""
         self.params_on(device)
         self.start_loading(grid_kernel_name(device, self.flat), device)
+        if device == "cpu" and "mesh_sign" in self.source:  # a mesh's column and tile kernels, beside it
+            from .mesh_sdf import start_loading_grid_kernels
+
+            start_loading_grid_kernels(self.source, device)
 
     def inputs_on(self, device: str, program: Program | None = None) -> list:
         """Launch values of a program's extra inputs (sampled data) on ``device``."""
@@ -151,15 +142,6 @@ class CompiledDesign:
         if device != "cpu":
             sdf, values, defined = (o.numpy() for o in outs)
         return sdf, values, defined
-
-
-def _load_into(future: Future, kernel, device: str) -> None:
-    try:
-        wp.load_module(kernel.module, device=device)
-    except BaseException as error:  # handed to the thread that launches the kernel
-        future.set_exception(error)
-    else:
-        future.set_result(kernel)
 
 
 def slab_inputs(program: Program, device: str, origin, spacing, z0: int, shape) -> list:

@@ -23,7 +23,15 @@ import numpy as np
 import warp as wp
 
 from wfab.errors import PlanError, VolumeReadError
-from wfab.kernels.mesh_tiles import MeshFaces, build_tiles, corner_faces, face_planes, mesh_tile_distance
+from wfab.kernels.mesh_tiles import (
+    MeshFaces,
+    _build_tiles_kernel,
+    build_tiles,
+    corner_faces,
+    face_planes,
+    mesh_tile_distance,
+)
+from wfab.kernels.module_loads import loaded, start_loading
 from wfab.sampled.volumes.mesh_reader import MeshData, read_mesh
 
 wp.config.quiet = True
@@ -138,6 +146,21 @@ def _band_distance_kernel(mesh: wp.uint64, faces: MeshFaces, origin: wp.vec3, sp
     sdf[k, j, i] = magnitude
 
 
+# grid-kernel functions that read a slab's column classification, and the one of them that reads its tiles
+COLUMN_FUNCTIONS = ("mesh_signed_distance_tiles", "mesh_signed_distance_columns", "mesh_sign_from_columns")
+TILE_FUNCTIONS = ("mesh_signed_distance_tiles",)
+
+
+def start_loading_grid_kernels(source: str, device) -> None:
+    """Start compiling, in the background, the mesh kernels whose outputs a grid kernel of ``source`` reads
+    (column rays and fill; tile lists), so they compile beside the design's kernel, not after it."""
+    if any(name in source for name in COLUMN_FUNCTIONS):
+        start_loading(_cast_columns_kernel, device)
+        start_loading(_fill_columns_kernel, device)
+    if any(name in source for name in TILE_FUNCTIONS):
+        start_loading(_build_tiles_kernel, device)
+
+
 @dataclass
 class ClosestPoints:
     """Result of a point query: signed distance (mm), closest face and its barycentric (u, v)."""
@@ -221,7 +244,8 @@ class MeshSdf:
         distance = wp.empty(count, dtype=wp.float32, device=self.device)
         face = wp.empty(count, dtype=wp.int32, device=self.device)
         bary = wp.empty(count, dtype=wp.vec2, device=self.device)
-        wp.launch(_signed_distance_kernel, count, [self.mesh.id, device_points, limit, SIGN_METHODS[sign]],
+        kernel = loaded(_signed_distance_kernel, self.device)
+        wp.launch(kernel, count, [self.mesh.id, device_points, limit, SIGN_METHODS[sign]],
                   outputs=[distance, face, bary], device=self.device)
         return ClosestPoints(distance.numpy(), face.numpy(), bary.numpy())
 
@@ -247,7 +271,7 @@ class MeshSdf:
         origin, spacing, shape = _grid_arguments(origin_mm, spacing_mm, shape_zyx)
         offsets, heights, ups = self.column_crossings(origin, spacing, shape[1], shape[2])
         inside = wp.empty(shape, dtype=wp.int8, device=self.device)
-        wp.launch(_fill_columns_kernel, (shape[1], shape[2]),
+        wp.launch(loaded(_fill_columns_kernel, self.device), (shape[1], shape[2]),
                   [offsets, heights, ups, wp.vec3(*origin), wp.vec3(*spacing), int(k_start), COLUMN_RULES[rule]],
                   outputs=[inside], device=self.device)
         return inside
@@ -277,8 +301,8 @@ class MeshSdf:
         offsets = wp.zeros(ny * nx + 1, dtype=wp.int32, device=self.device)
         head = [self.mesh.id, wp.vec3(*origin), wp.vec3(*spacing), wp.vec2(*_COLUMN_JITTER), ray_start, ray_length,
                 _MAX_CROSSINGS]
-        wp.launch(_cast_columns_kernel, (ny, nx), [*head, 0, offsets, counts, empty_heights, empty_ups],
-                  device=self.device)
+        kernel = loaded(_cast_columns_kernel, self.device)
+        wp.launch(kernel, (ny, nx), [*head, 0, offsets, counts, empty_heights, empty_ups], device=self.device)
         starts = np.concatenate([[0], np.cumsum(counts.numpy().reshape(-1), dtype=np.int64)])
         if starts[-1] >= 2**31:
             raise PlanError(f"{starts[-1]} surface crossings in one grid", "MeshSdf.column_crossings",
@@ -286,7 +310,7 @@ class MeshSdf:
         offsets = wp.array(starts.astype(np.int32), dtype=wp.int32, device=self.device)
         heights = wp.empty(max(int(starts[-1]), 1), dtype=wp.float32, device=self.device)
         ups = wp.empty(max(int(starts[-1]), 1), dtype=wp.int8, device=self.device)
-        wp.launch(_cast_columns_kernel, (ny, nx), [*head, 1, offsets, counts, heights, ups], device=self.device)
+        wp.launch(kernel, (ny, nx), [*head, 1, offsets, counts, heights, ups], device=self.device)
         return offsets, heights, ups
 
     def grid_sdf(self, origin_mm, spacing_mm, shape_zyx, band_mm: float, rule: str = "winding",
@@ -312,9 +336,9 @@ class MeshSdf:
         tiles, dims = self.tiles(origin_mm, spacing_mm, shape_zyx, k_start, band_mm)
         origin, spacing, shape = _grid_arguments(origin_mm, spacing_mm, shape_zyx)
         sdf = wp.empty(shape, dtype=wp.float32, device=self.device)
-        wp.launch(_band_distance_kernel, shape, [self.mesh.id, self.faces, wp.vec3(*origin), wp.vec3(*spacing),
-                                                 int(k_start), float(band_mm), inside, tiles, dims],
-                  outputs=[sdf], device=self.device)
+        kernel = loaded(_band_distance_kernel, self.device)
+        wp.launch(kernel, shape, [self.mesh.id, self.faces, wp.vec3(*origin), wp.vec3(*spacing), int(k_start),
+                                  float(band_mm), inside, tiles, dims], outputs=[sdf], device=self.device)
         return sdf.numpy() if as_numpy else sdf
 
     def surface_color(self, points_mm: np.ndarray, max_distance: float | None = None) -> np.ndarray:

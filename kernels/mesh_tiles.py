@@ -26,6 +26,8 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from wfab.kernels.module_loads import loaded
+
 wp.set_module_options({"enable_backward": False})
 
 MAX_CANDIDATES = 96
@@ -343,7 +345,8 @@ def build_tiles(mesh: wp.Mesh, faces: MeshFaces, centre_mm, spacing_mm, shape_zy
     extent = float(np.abs(centre).max() + np.abs(spacing * np.array(shape[::-1])).max())
     slack = 1.0e-5 + 1.0e-6 * extent
     tiles = wp.zeros((*counts, STRIDE), dtype=wp.float32, device=device)
-    wp.launch(_build_tiles_kernel, counts, [mesh.id, faces, wp.vec3(*centre), wp.vec3(*spacing), wp.vec3i(*dims),
-                                            wp.vec3i(*shape), float(slack), float(min(band, 1.0e30))],
+    kernel = loaded(_build_tiles_kernel, device)
+    wp.launch(kernel, counts, [mesh.id, faces, wp.vec3(*centre), wp.vec3(*spacing), wp.vec3i(*dims),
+                               wp.vec3i(*shape), float(slack), float(min(band, 1.0e30))],
               outputs=[tiles], device=device)
     return tiles, wp.vec3i(*dims)
