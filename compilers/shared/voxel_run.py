@@ -20,6 +20,7 @@ from wfab.compilers.shared.colour_fidelity import ColorFidelity, reference_pixel
 from wfab.compilers.shared.fidelity import FidelityAccumulator, format_report
 from wfab.errors import PlanError
 from wfab.kernels.allocate import make_allocator
+from wfab.kernels.allocate.diffusion_pipeline import MAX_USEFUL_THREADS
 from wfab.kernels.schedule import SlabPlan, run_slabs
 from wfab.translation.defined import require_defined
 
@@ -110,6 +111,7 @@ class VoxelRun:
         self.allocator = None
         if plan.options.dither == "error-diffusion":
             threads = getattr(plan.options, "workers", None)  # None: the allocator's default (cores, at most 2)
+            threads = None if threads is None else min(int(threads), MAX_USEFUL_THREADS)
             self.allocator = make_allocator("error-diffusion", (nz, ny, nx), len(names), plan.options.seed,
                                             plan.device, validate=False, threads=threads)
         self.timings = {"kernel_thread_s": 0.0, "allocate_s": 0.0, "allocate_thread_s": 0.0, "fidelity_s": 0.0}
