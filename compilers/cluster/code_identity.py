@@ -8,11 +8,12 @@ happens with a worker on another wfab install, and on one machine when wfab's fi
 processes run: a process keeps the code it imported, a worker started (or restarted by its nanny) later
 imports the edited files, and an editable install or a checkout imports each module when first used.
 
-So each process notes, for every wfab module it has loaded, the SHA-256 of the module's source file as
-soon as it first looks (:func:`loaded_sources`: at import of this package, then at each job), which is the
-code it runs unless the file changed in the instant between. The client sends its notes with the job; a
-worker compares the modules both have loaded before it writes anything and refuses with
-:class:`WorkerCodeError` naming the modules that differ.
+So each process notes, for every wfab module it has loaded, the SHA-256 of the module's source file the
+first time it looks (:func:`loaded_sources`; the client when it makes a cluster job, a worker when a task has
+loaded the plan, kernel and encoder), which is the code it runs unless the file changed since it was
+imported. The client sends its notes with the job; a worker compares the modules both have loaded before it
+writes anything and refuses with :class:`WorkerCodeError` naming the modules that differ. Modules only one
+side loaded, and files edited but not loaded, never count.
 """
 
 from __future__ import annotations
