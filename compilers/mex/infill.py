@@ -65,22 +65,45 @@ def scan_segments(sdf: np.ndarray, keep: np.ndarray, frame: LayerFrame, level: f
     ``keep`` is either a layer-grid mask or an ``(n_lines, n_cols)`` mask over the lines (see
     :func:`line_positions`).
     """
-    values, mask, origin, pitch, cross_origin, cross_pitch = _oriented(sdf, keep, frame, axis)
-    coords = line_positions(cross_origin, cross_pitch, values.shape[0], spacing)
-    line_sdf = _line_field(values, cross_origin, cross_pitch, coords)
-    inside = line_sdf < level
-    line_keep = mask if mask.shape == line_sdf.shape else _line_field(mask.astype(np.float32), cross_origin,
-                                                                       cross_pitch, coords) > 0.5
-    lines, first, last = _runs(inside & line_keep)
-    start = _edge(line_sdf, inside, lines, first, -1, level)
-    end = _edge(line_sdf, inside, lines, last, +1, level)
-    a, b = origin + (start + 0.5) * pitch, origin + (end + 0.5) * pitch
-    long_enough = (b - a) >= min_length
-    segments = []
-    for line, s, e in zip(lines[long_enough], a[long_enough], b[long_enough], strict=True):
-        c = coords[line]
-        segments.append(np.array([[s, c], [e, c]]) if axis == 0 else np.array([[c, s], [c, e]]))
-    return segments
+    lines = _ScanLines(sdf, frame, axis, spacing)
+    return lines.segments(lines.keep(keep), level, min_length)
+
+
+class _ScanLines:
+    """A layer's scan lines ``spacing`` apart along ``axis``, and the layer SDF interpolated onto them."""
+
+    def __init__(self, sdf: np.ndarray, frame: LayerFrame, axis: int, spacing: float):
+        self.axis, self.shape = axis, sdf.shape
+        self.values, _, self.origin, self.pitch, self.cross_origin, self.cross_pitch = _oriented(sdf, sdf, frame,
+                                                                                                 axis)
+        self.coords = line_positions(self.cross_origin, self.cross_pitch, self.values.shape[0], spacing)
+        self.sdf = self.field(self.values)
+
+    def keep(self, mask: np.ndarray, line_field: np.ndarray | None = None) -> np.ndarray:
+        """A layer-grid mask (or one already over the lines) as a mask over the lines; ``line_field``: the
+        grid mask's own interpolation onto the lines, when already made."""
+        if self.axis == 1 and mask.shape == self.shape:
+            mask = mask.T
+        if mask.shape == self.sdf.shape:
+            return mask
+        return (line_field if line_field is not None else self.field(mask.astype(np.float32))) > 0.5
+
+    def field(self, oriented: np.ndarray) -> np.ndarray:
+        """An (oriented) layer field's rows interpolated at the lines."""
+        return _line_field(oriented, self.cross_origin, self.cross_pitch, self.coords)
+
+    def segments(self, line_keep: np.ndarray, level: float, min_length: float) -> list[np.ndarray]:
+        inside = self.sdf < level
+        lines, first, last = _runs(inside & line_keep)
+        start = _edge(self.sdf, inside, lines, first, -1, level)
+        end = _edge(self.sdf, inside, lines, last, +1, level)
+        a, b = self.origin + (start + 0.5) * self.pitch, self.origin + (end + 0.5) * self.pitch
+        long_enough = (b - a) >= min_length
+        segments = []
+        for line, s, e in zip(lines[long_enough], a[long_enough], b[long_enough], strict=True):
+            c = self.coords[line]
+            segments.append(np.array([[s, c], [e, c]]) if self.axis == 0 else np.array([[c, s], [c, e]]))
+        return segments
 
 
 def line_positions(cross_origin: float, cross_pitch: float, count: int, spacing: float) -> np.ndarray:
@@ -98,24 +121,28 @@ def _oriented(sdf, keep, frame: LayerFrame, axis: int):
 
 
 def density_keep(sdf: np.ndarray, solid: np.ndarray, density: np.ndarray, frame: LayerFrame, axis: int,
-                 width: float) -> np.ndarray:
-    """Per scan line (one width apart) and column: sparse infill keeps line ``i`` where density selects it."""
+                 width: float, line_solid: np.ndarray | None = None) -> np.ndarray:
+    """Per scan line (one width apart) and column: sparse infill keeps line ``i`` where density selects it
+    (``line_solid``: the solid mask already interpolated onto these lines, when the caller has it)."""
     values, solid_o, _, _, cross_origin, cross_pitch = _oriented(sdf, solid, frame, axis)
     dens_o = density if axis == 0 else density.T
     coords = line_positions(cross_origin, cross_pitch, values.shape[0], width)
     index = np.round(coords / width - 0.5)[:, None]
     fraction = np.clip(_line_field(dens_o, cross_origin, cross_pitch, coords) / 100.0, 0.0, 1.0)
     selected = np.floor((index + 1) * fraction + 1e-9) > np.floor(index * fraction + 1e-9)
-    return selected & (_line_field(solid_o.astype(np.float32), cross_origin, cross_pitch, coords) <= 0.5)
+    if line_solid is None:
+        line_solid = _line_field(solid_o.astype(np.float32), cross_origin, cross_pitch, coords)
+    return selected & (line_solid <= 0.5)
 
 
 def rectilinear(sdf, solid, density, frame: LayerFrame, level: float, axis: int, width: float) -> list[ToolPath]:
-    """Solid lines where ``solid``, density-selected lines elsewhere, all inside ``sdf < level``."""
-    paths = [ToolPath(SOLID_INFILL, seg, False) for seg in
-             scan_segments(sdf, solid, frame, level, axis, width, width)]
-    sparse = density_keep(sdf, solid, density, frame, axis, width)
-    paths += [ToolPath(INTERNAL_INFILL, seg, False) for seg in
-              scan_segments(sdf, sparse, frame, level, axis, width, width)]
+    """Solid lines where ``solid``, density-selected lines elsewhere, all inside ``sdf < level`` (the SDF and
+    the solid mask are interpolated onto the lines once for both)."""
+    lines = _ScanLines(sdf, frame, axis, width)
+    line_solid = lines.field((solid if axis == 0 else solid.T).astype(np.float32))
+    paths = [ToolPath(SOLID_INFILL, seg, False) for seg in lines.segments(lines.keep(solid, line_solid), level, width)]
+    sparse = density_keep(sdf, solid, density, frame, axis, width, line_solid)
+    paths += [ToolPath(INTERNAL_INFILL, seg, False) for seg in lines.segments(lines.keep(sparse), level, width)]
     return paths
 
 

@@ -78,7 +78,8 @@ def layer_moves(design, paths: list[ToolPath], z: float, fields: ProcessFields, 
     """Sample the layer's paths at height ``z`` (mm) and split them into moves (see the module docstring)."""
     if not paths:
         return []
-    vertices = np.vstack([np.column_stack([p.points, np.full(len(p.points), z)]) for p in paths])
+    flat = np.vstack([p.points for p in paths])
+    vertices = np.column_stack([flat, np.full(len(flat), z)])
     sample = wf.sample_polyline(design, vertices, list(fields.attributes), step=fields.step, device=device)
     bounds = np.cumsum([0] + [len(p.points) for p in paths])
     first_sample = _first_samples(sample.segment, len(vertices))
