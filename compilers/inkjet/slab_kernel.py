@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,6 +41,9 @@ class SlabOutput:
     rows: np.ndarray | None = None
     counts: np.ndarray | None = None
     """(nz, n_materials + 1) int64 pixels of each label per layer, where the labels stayed on the device."""
+    release: Callable[[], None] | None = None
+    """Where set, ``fractions`` is a recycled buffer, meaningful only where the label is 1 (the error
+    diffusion's inside voxels); call it once done reading them (the buffer then goes to a later slab)."""
 
 
 class InkjetKernel:
@@ -62,6 +66,10 @@ class InkjetKernel:
         self.store_rgba = plan.color and plan.options.fidelity
         self.labels_stay = not (host_labels or plan.color or self.store_fractions) and plan.scanlines_on_device
         self.strips = strips
+        # fractions kept only for the error diffusion that follows: their buffers are recycled on the CPU (a
+        # fresh 8 bytes per voxel for every slab costs the kernel more page faults than its own work)
+        self.recycle_fractions = self.store_fractions and not keep_fractions
+        self._spare_fractions: list[wp.array] = []
         self._device_state: dict[str, dict] = {}
         self._lock = threading.Lock()
 
@@ -101,8 +109,8 @@ class InkjetKernel:
         _, ny, nx = self.plan.grid_zyx
         tiles = (nz, -(-ny // TILE), -(-nx // TILE))
         labels = wp.empty((nz, ny, nx), dtype=wp.uint8, device=device)
-        fractions = wp.zeros((nz, ny, nx, self.k) if self.store_fractions else (1, 1, 1, 1), dtype=wp.float32,
-                             device=device)
+        fractions, release = self._fractions_buffer((nz, ny, nx, self.k) if self.store_fractions else (1, 1, 1, 1),
+                                                    device)
         rgba = wp.zeros((nz, ny, nx, 4) if self.store_rgba else (1, 1, 1, 1), dtype=wp.float32, device=device)
         sums = [wp.zeros(tiles, dtype=wp.int64, device=device),
                 wp.zeros(tiles + (self.k,), dtype=wp.int64, device=device),
@@ -123,7 +131,24 @@ class InkjetKernel:
             host_labels = labels.numpy()
         return SlabOutput(z0, host_labels, sums[0].numpy(), realised, sums[2].numpy(),
                           fractions.numpy() if self.store_fractions else None,
-                          rgba.numpy() if self.store_rgba else None, clock() - started, rows, counts)
+                          rgba.numpy() if self.store_rgba else None, clock() - started, rows, counts, release)
+
+    def _fractions_buffer(self, shape: tuple[int, ...], device: str) -> tuple[wp.array, Callable[[], None] | None]:
+        """The slab's fractions array: a spare one of that shape where they are recycled (CPU), else zeros;
+        and the call that gives a recycled one back."""
+        if not (self.recycle_fractions and device == "cpu"):
+            return wp.zeros(shape, dtype=wp.float32, device=device), None
+        with self._lock:
+            fitting = [array for array in self._spare_fractions if tuple(array.shape) == shape]
+            if fitting:
+                self._spare_fractions.remove(fitting[0])
+        buffer = fitting[0] if fitting else wp.zeros(shape, dtype=wp.float32, device=device)
+
+        def release() -> None:
+            with self._lock:
+                self._spare_fractions.append(buffer)
+
+        return buffer, release
 
 
 def label_counts(realised_tiles: np.ndarray, layer_pixels: int) -> np.ndarray:

@@ -128,7 +128,11 @@ class VoxelRun:
         for output in run_slabs(slabs, run, self.plan.device, workers, self.progress, "sample+allocate"):
             labels = self._finish(output)
             rows = output.rows if labels is output.labels else None
-            yield FinishedSlab(output.z0, labels, rows, output.fractions, getattr(output, "counts", None))
+            fractions = output.fractions
+            if getattr(output, "release", None) is not None:  # a recycled buffer: only the allocation read it
+                output.release()
+                fractions = None
+            yield FinishedSlab(output.z0, labels, rows, fractions, getattr(output, "counts", None))
 
     def _finish(self, output) -> np.ndarray:
         self.timings["kernel_thread_s"] += output.seconds

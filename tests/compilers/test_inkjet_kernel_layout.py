@@ -55,3 +55,15 @@ def test_strips_and_patches_give_the_same_outputs(make, dither):
         assert (labels == 255).any() and (labels == 1).any()  # undefined and defined voxels both exercised
     else:
         assert (labels == 0).any()  # outside voxels (ragged patches) too
+
+
+def test_error_diffusion_with_recycled_fraction_buffers_gives_the_same_slices(tmp_path):
+    """Slabs of 8 layers reuse the fraction buffers of earlier slabs (stale values where a voxel was inside
+    before and is outside now): the slices equal those of one slab with fresh buffers, byte for byte."""
+    design = shore_sphere()
+    stacks = {}
+    for name, layers in (("recycled", 8), ("one slab", 4096)):
+        wf.compile(design, "inkjet", tmp_path / name, voxel=VOXEL, device="cpu", seed=5, dither="error-diffusion",
+                   gcvf=False, slab_layers=layers, workers=2)
+        stacks[name] = {path.name: path.read_bytes() for path in sorted((tmp_path / name).glob("*.png"))}
+    assert len(stacks["recycled"]) > 24 and stacks["recycled"] == stacks["one slab"]
