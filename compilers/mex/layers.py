@@ -15,6 +15,8 @@ import numpy as np
 
 from wfab.errors import MissingDependencyError, PlanError
 
+from .batch import path_sums
+
 
 def iso_lines(field: np.ndarray, level: float) -> list[np.ndarray]:
     """Closed iso-lines of ``field == level`` as (n, 2) (row, col) arrays, first point repeated at the end.
@@ -28,7 +30,12 @@ def iso_lines(field: np.ndarray, level: float) -> list[np.ndarray]:
         raise MissingDependencyError("the mex target needs contourpy for layer contours", "",
                                      'pip install "wfab[mex]"') from error
     lines = contourpy.contour_generator(z=field, line_type="Separate").lines(level)
-    return [line[:, ::-1] for line in lines if len(line) >= 4 and np.allclose(line[0], line[-1])]
+    return [line[:, ::-1] for line in lines if len(line) >= 4 and _closed(line[0].tolist(), line[-1].tolist())]
+
+
+def _closed(first: list[float], last: list[float]) -> bool:
+    """``np.allclose(first, last)`` of two points, in plain floats."""
+    return all(abs(a - b) <= 1e-08 + 1e-05 * abs(b) for a, b in zip(first, last, strict=True))
 
 
 def _shapely():
@@ -117,31 +124,44 @@ def contours(sdf: np.ndarray, level: float, frame: LayerFrame, tolerance: float,
     """
     if not (sdf < level).any():
         return []
-    loops = [_material_left(frame.to_mm(c), sdf, frame, level) for c in iso_lines(sdf, level)]
-    if not loops:
+    lines = iso_lines(sdf, level)
+    if not lines:
         return []
+    sizes = np.array([len(line) for line in lines], np.int64)
+    loops = _material_left(frame.to_mm(np.vstack(lines)), sizes, sdf, frame, level)
     shapely = _shapely()
-    rings = [shapely.linearrings(loop) for loop in loops]
-    simplified = shapely.simplify(np.array(rings, dtype=object), tolerance, preserve_topology=True)
-    out = []
-    for ring in simplified:
-        coords = shapely.get_coordinates(ring)
-        if len(coords) >= 4 and _length(coords) >= min_length:
-            out.append(coords)
-    return out
+    rings = shapely.linearrings(loops, indices=np.repeat(np.arange(len(sizes)), sizes))
+    simplified = shapely.simplify(rings, tolerance, preserve_topology=True)
+    coords, which = shapely.get_coordinates(simplified, return_index=True)
+    counts = np.bincount(which, minlength=len(sizes))
+    steps = np.linalg.norm(np.diff(coords, axis=0), axis=1)
+    within = np.ones(len(steps), bool)
+    within[np.cumsum(counts)[:-1] - 1] = False  # from one ring's last point to the next ring's first
+    lengths = path_sums(steps[within], np.maximum(counts - 1, 0)).tolist()
+    bounds = np.concatenate([[0], np.cumsum(counts)]).tolist()
+    return [coords[a:b] for a, b, n, length in zip(bounds[:-1], bounds[1:], counts.tolist(), lengths, strict=True)
+            if n >= 4 and length >= min_length]
 
 
-def _material_left(loop: np.ndarray, sdf: np.ndarray, frame: LayerFrame, level: float) -> np.ndarray:
-    """The loop, reversed if needed so that ``sdf < level`` lies on its left."""
-    steps = np.diff(loop, axis=0)
-    i = int(np.argmax(np.einsum("ij,ij->i", steps, steps)))
-    normal = np.array([-steps[i, 1], steps[i, 0]]) / max(float(np.linalg.norm(steps[i])), 1e-12)
-    probe = (loop[i] + loop[i + 1]) / 2 + normal * 0.25 * min(frame.pitch)
-    return loop if bilinear(sdf, frame, probe[None, :])[0] < level else loop[::-1].copy()
-
-
-def _length(points: np.ndarray) -> float:
-    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+def _material_left(points: np.ndarray, sizes: np.ndarray, sdf: np.ndarray, frame: LayerFrame,
+                   level: float) -> np.ndarray:
+    """Loops (``sizes[k]`` points each, one after the other) with those reversed that need it for ``sdf < level``
+    to lie on their left: probed a quarter cell to the left of each loop's longest step (the first if tied)."""
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    steps = np.diff(points, axis=0)
+    squared = np.einsum("ij,ij->i", steps, steps)
+    loop = np.repeat(np.arange(len(sizes)), sizes)[:-1]
+    squared[starts[1:] - 1] = -1.0  # the step from one loop's last point to the next loop's first
+    longest = np.maximum.reduceat(squared, starts)
+    index = np.where(squared == longest[loop], np.arange(len(squared)), len(squared))
+    i = np.minimum.reduceat(index, starts)
+    step = steps[i]
+    normal = np.stack([-step[:, 1], step[:, 0]], axis=1) / np.maximum(np.linalg.norm(step, axis=1), 1e-12)[:, None]
+    probe = (points[i] + points[i + 1]) / 2 + normal * 0.25 * min(frame.pitch)
+    flip = np.repeat(~(bilinear(sdf, frame, probe) < level), sizes)
+    order = np.arange(len(points))
+    mirrored = np.repeat(2 * starts + sizes - 1, sizes) - order  # a reversed loop's points, last first
+    return points[np.where(flip, mirrored, order)]
 
 
 def signed_area(loop: np.ndarray) -> float:

@@ -16,12 +16,13 @@ import time
 
 import numpy as np
 import pytest
+import shapely
 
 from wfab.compilers.mex import ordering
 from wfab.compilers.mex.bands import BandField, split_paths
 from wfab.compilers.mex.batch import path_sums
 from wfab.compilers.mex.formatting import move_lines, travel_lines
-from wfab.compilers.mex.layers import LayerFrame, bilinear
+from wfab.compilers.mex.layers import LayerFrame, bilinear, contours, iso_lines
 from wfab.compilers.mex.paths import PERIMETER, SOLID_INFILL, ToolPath
 from wfab.compilers.mex.pipeline import planned_ahead
 from wfab.compilers.mex.process import PathMoves
@@ -133,6 +134,36 @@ def test_band_cuts_equal_a_path_by_path_cutter(seed):
         for (_, a), (_, b) in zip(got, want, strict=True):
             assert a.points.shape == b.points.shape and np.array_equal(a.points, b.points)
             assert (a.kind, a.closed, a.order) == (b.kind, b.closed, b.order)
+
+
+def _reference_contours(sdf, level, frame, tolerance, min_length):
+    """Loop by loop: orient (probe left of the longest step), simplify, drop short loops."""
+    out = []
+    for line in iso_lines(sdf, level):
+        loop = frame.to_mm(line)
+        steps = np.diff(loop, axis=0)
+        i = int(np.argmax(np.einsum("ij,ij->i", steps, steps)))
+        normal = np.array([-steps[i, 1], steps[i, 0]]) / max(float(np.linalg.norm(steps[i])), 1e-12)
+        probe = (loop[i] + loop[i + 1]) / 2 + normal * 0.25 * min(frame.pitch)
+        loop = loop if bilinear(sdf, frame, probe[None, :])[0] < level else loop[::-1].copy()
+        coords = shapely.get_coordinates(shapely.simplify(shapely.linearrings(loop), tolerance,
+                                                          preserve_topology=True))
+        if len(coords) >= 4 and float(np.linalg.norm(np.diff(coords, axis=0), axis=1).sum()) >= min_length:
+            out.append(coords)
+    return out
+
+
+def test_contours_of_a_layer_equal_loop_by_loop_contours():
+    rng = np.random.default_rng(4)
+    frame = LayerFrame((-20.0, -15.0), (0.3, 0.3), (100, 140))
+    y, x = np.mgrid[0:100, 0:140] * 0.3 + np.array([-15.0, -20.0])[:, None, None]
+    for _ in range(20):
+        blobs = [np.hypot(x - cx, y - cy) - r for cx, cy, r in zip(rng.uniform(-15, 15, 6), rng.uniform(-10, 10, 6),
+                                                                    rng.uniform(0.5, 6, 6), strict=True)]
+        sdf = np.minimum.reduce(blobs).astype(np.float32)
+        for level in (0.0, -0.225, -0.6, 1.5):
+            got, want = contours(sdf, level, frame, 0.02, 0.9), _reference_contours(sdf, level, frame, 0.02, 0.9)
+            assert len(got) == len(want) and all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))
 
 
 def test_weighted_medians_of_a_layer_equal_each_paths_own():
