@@ -39,30 +39,29 @@ MAX_USEFUL_THREADS = 2
 def following_layers(inside: np.ndarray, z0: int) -> np.ndarray:
     """(nz,) bool per slab layer: whether it may follow the layer below (same row order, no row carry possible
     at its start). A slab's first layer never follows (the slab before it has finished)."""
-    mask = inside != 0
-    nz = mask.shape[0]
+    nz = inside.shape[0]
     follows = np.zeros(nz, bool)
     for lz in range(1, nz):
         z = z0 + lz
         if (z >> 1) & 1 != ((z - 1) >> 1) & 1:
             continue
-        below, here = mask[lz - 1], mask[lz]
-        follows[lz] = below.any() and not uncovered_below(below, here)
+        below, here = inside[lz - 1], inside[lz]
+        follows[lz] = bool(below.any()) and not uncovered_below(below, here)
     return follows
 
 
 def uncovered_below(below: np.ndarray, here: np.ndarray) -> bool:
-    """Whether an inside voxel of ``below`` has no inside voxel in its plus stencil (centre and the four sides)
-    in the layer above, ``here``."""
-    exposed = below & ~here
-    if not exposed.any():  # the usual case: the layer above covers the one below
+    """Whether an inside (non-zero) voxel of ``below`` has no inside voxel in its plus stencil (centre and the
+    four sides) in the layer above, ``here``."""
+    if not np.greater(below, here).any():  # the usual case, one pass: every voxel below is covered from above
         return False
+    below, here = below != 0, here != 0
     covered = here.copy()
     covered[1:] |= here[:-1]
     covered[:-1] |= here[1:]
     covered[:, 1:] |= here[:, :-1]
     covered[:, :-1] |= here[:, 1:]
-    return bool((exposed & ~covered).any())
+    return bool((below & ~covered).any())
 
 
 def rows_needed(r1: int, ny: int) -> int:

@@ -315,7 +315,7 @@ class ErrorDiffusionAllocator(Allocator):
             second a band of rows behind), "wavefront" (parallel rows) or "auto" (CPU pipelined where more
             than one thread is allowed, else sequential; CUDA wavefront). All schedules give identical labels.
         threads: CPU threads of the pipelined schedule (None: the cores, at most 2, the most that helps).
-        band_rows: Rows per band of the pipelined schedule (None: about a 24th of a layer, at least 8).
+        band_rows: Rows per band of the pipelined schedule (None: about a 16th of a layer, at least 8).
     """
 
     method = "error-diffusion"
@@ -338,7 +338,7 @@ class ErrorDiffusionAllocator(Allocator):
             raise PlanError("the pipelined error-diffusion schedule runs on the CPU", self.where,
                             "use schedule='wavefront' (or 'auto') on CUDA")
         self.schedule = schedule
-        self.band_rows = int(band_rows) if band_rows is not None else max(8, -(-self.grid_shape[1] // 24))
+        self.band_rows = int(band_rows) if band_rows is not None else max(8, -(-self.grid_shape[1] // 16))
         self.helper_seconds = 0.0  # CPU seconds of the pipelined schedule's threads besides the caller's
         _, ny, nx = self.grid_shape
         k, device = self.n_materials, self.device
