@@ -5,7 +5,8 @@ Measured, each from the browser's side:
   * first picture: seconds from opening the URL to a non-blank view;
   * rotation (browser): intervals between the frames vtk.js drew (WebGL draw calls seen in an animation
     frame) while dragging in the view;
-  * rotation (server): a drag in the server-drawn view (volume rendering) to the next changed picture;
+  * volume rotation: in the browser, frame intervals as above; on the server (a volume cut by a plane, or
+    an older viewer), a drag in the view to the next changed picture;
   * plane / attribute / geometry-only / volume: a control change to a changed picture (screenshot polling,
     whose own cost, printed as ``poll``, bounds the resolution).
 
@@ -113,10 +114,27 @@ def measure(page, repeats: int) -> None:
     report("attribute change -> new picture", geometry)
     page.uncheck("#plane0_on")
     volume = [time_to_change(page, lambda: page.select_option("#mode", "volume"))]
-    report("surface -> volume (server) picture", volume)
-    report("rotation (server), drag -> picture", [time_to_change(page, lambda: drag(page, 60, 0, 5))
-                                                   for _ in range(repeats)])
+    where = drawn_where(page)
+    report(f"surface -> volume ({where}) picture", volume)
+    if where == "browser":
+        time.sleep(1.0)
+        intervals = browser_rotation(page)
+        report("volume rotation (browser), frame interval", intervals, "ms")
+        print(f"{'':34s} {len(intervals) + 1} frames drawn during the drag")
+        page.check("#plane0_on")  # a cut volume is drawn on the server
+        time.sleep(2.0)
+    report(f"volume rotation ({drawn_where(page)}), drag -> picture",
+           [time_to_change(page, lambda: drag(page, 60, 0, 5)) for _ in range(repeats)])
+    page.uncheck("#plane0_on")
     page.select_option("#mode", "surface")
+
+
+def drawn_where(page) -> str:
+    """Where the view is drawn now: "browser" or "server" (a viewer without the line: volumes on the server)."""
+    line = page.locator("#drawn_where")
+    if not line.count():
+        return "server" if page.input_value("#mode") == "volume" else "browser"
+    return "browser" if "browser" in line.inner_text() else "server"
 
 
 def main() -> None:
