@@ -57,6 +57,7 @@ def test_an_id_that_left_the_scene_never_names_a_new_object(app):
     for step in range(REDRAWS):  # what a user does: attributes, presets, probes, cuts, each a new scene
         app.state.attribute = attributes[step % 3]
         app.state.plane0_on = step % 4 == 1
+        app.state.mode = "volume" if step % 6 == 3 else "surface"  # an uncut volume is drawn in the browser too
         if step % 5 == 2:
             app.show_probe(app.fields.probe([step % 7 - 3.0, 0.0, 0.0]))
         app.apply_camera(("iso", "top", "front")[step % 3], 800, 600)
@@ -69,4 +70,4 @@ def test_an_id_that_left_the_scene_never_names_a_new_object(app):
         ever.update(now)
         shown = now
     assert len(retired) > 5 * REDRAWS  # every redraw replaced the scene's actors, mappers and lookup tables
-    assert {"vtkLookupTable", "vtkMapper", "vtkPolyData"} <= set(ever.values())
+    assert {"vtkLookupTable", "vtkMapper", "vtkPolyData", "vtkVolume", "vtkImageData"} <= set(ever.values())
