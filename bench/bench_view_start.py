@@ -11,7 +11,8 @@ checkout, each with its own empty caches, ``--rounds`` times. Prints wall, CPU s
 process and the load average. Usage:
     python bench/bench_view_start.py [--design FILE] [--base /tmp/base-site] [--rounds 2]
 The default design is example 22 (the graded capsule mesh) written with the public API only, so the
-landed code and this checkout read the same file.
+landed code and this checkout read the same file. ``--after-other-design`` makes the "first run" one of a
+new design on a machine where wfab compiled before: each variant's caches first see a sphere's view.
 """
 
 from __future__ import annotations
@@ -33,6 +34,10 @@ import wfab as wf
 
 part = wf.mesh(trimesh.creation.capsule(height=30.0, radius=8.0, count=[24, 24]))
 design = part.with_attribute("shore_hardness", wf.clamp(45.0 - 8.0 * wf.D, 45.0, 85.0))
+"""
+SPHERE = """import wfab as wf
+
+design = wf.sphere(10.0).with_attribute("shore_hardness", wf.linear(40.0, 80.0, (-10, 0, 0), (10, 0, 0)))
 """
 
 
@@ -97,6 +102,8 @@ def main() -> None:
     parser.add_argument("--base", help="site folder of the landed main: compare it with this checkout")
     parser.add_argument("--rounds", type=int, default=1)
     parser.add_argument("--no-url", action="store_true", help="skip the wfab view process (URL time)")
+    parser.add_argument("--after-other-design", action="store_true",
+                        help="first runs follow a sphere's view on the same caches (a new design, not a new machine)")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
@@ -109,9 +116,14 @@ def main() -> None:
         if not args.design:
             Path(design).write_text(GRADED_MESH)
         argv = [__file__, "--child", "--design", design, "--coarse", str(args.coarse), "--fine", str(args.fine)]
+        other = str(Path(root) / "sphere.py")
+        Path(other).write_text(SPHERE)
+        before = [__file__, "--child", "--design", other, "--coarse", "16", "--fine", "16"]
         for _ in range(args.rounds):
             for variant in variants(args.base):
                 caches = fresh_caches(root)
+                if args.after_other_design:
+                    measure(variant, before, caches)
                 run = measure(variant, argv, caches)
                 first.setdefault(variant.name, []).append(run)
                 again = measure(variant, argv, caches)
@@ -119,10 +131,14 @@ def main() -> None:
                     again.update(time_to_url(variant, design, caches))
                 second.setdefault(variant.name, []).append(again)
                 if not args.no_url:  # and of a first run, with caches of its own
-                    run.update(time_to_url(variant, design, fresh_caches(root)))
+                    own = fresh_caches(root)
+                    if args.after_other_design:
+                        measure(variant, before, own)
+                    run.update(time_to_url(variant, design, own))
     keys = ["first_image_s", "coarse_s", "fine_s", "startup_s", "import_s", "url_s", "wall_s", "cpu_s"]
     print(f"wfab view start-up of {Path(design).name} (coarse {args.coarse}, fine {args.fine}), cpu")
-    print("first run (empty caches):")
+    print("first run of a new design (caches saw only a sphere):" if args.after_other_design
+          else "first run (empty caches):")
     report(first, keys)
     print("second run (caches filled):")
     report(second, keys)
