@@ -132,3 +132,16 @@ def test_bands_of_a_following_layer_end_a_row_earlier():
     assert dp.bands(10, 4, False) == [(0, 4), (4, 8), (8, 10)]
     assert dp.bands(10, 4, True) == [(0, 3), (3, 7), (7, 10)]
     assert dp.bands(3, 8, True) == [(0, 3)]
+
+
+@pytest.mark.parametrize("options", [{"threads": 0}, {"band_rows": 0}, {"schedule": "threads"}])
+def test_bad_pipeline_options_are_plan_errors(options):
+    from wfab.errors import PlanError
+
+    with pytest.raises(PlanError):
+        make_allocator("error-diffusion", (4, 5, 6), 2, device="cpu", **options)
+
+
+def test_one_thread_or_sequential_is_the_one_launch_scan():
+    assert make_allocator("error-diffusion", (4, 5, 6), 2, device="cpu", threads=1).schedule == "sequential"
+    assert make_allocator("error-diffusion", (4, 5, 6), 2, device="cpu", threads=2).schedule == "pipelined"
