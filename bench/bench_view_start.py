@@ -3,8 +3,9 @@
 Two measurements per run, each in a fresh process:
 * ``url_s``: ``python -m wfab view DESIGN`` until it prints its URL (the page can be opened);
 * ``first_image_s``: what the viewer does before a tab shows the design, timed inside one process: import,
-  load the design, then sample the coarse grid (48 voxels on the longest side; ``coarse_s``, the kernel
-  compile of a first run included) and the fine one (128; ``fine_s``). ``startup_s`` is import + load.
+  load the design, then as ``design_host`` does start the kernel compile and import pyvista, and sample the
+  coarse grid (48 voxels on the longest side; ``coarse_s`` from the design loaded to the coarse grid, the
+  kernel compile of a first run included) and the fine one (128; ``fine_s``). ``startup_s`` is import + load.
 
 With ``--base SITE`` (the landed main installed in SITE) each run alternates the landed code and this
 checkout, each with its own empty caches, ``--rounds`` times. Prints wall, CPU seconds and peak RSS of each
@@ -58,8 +59,17 @@ def child(args) -> None:
     from wfab.viewer.fields import DesignFields
 
     imported = time.perf_counter()
+    from wfab.viewer.headless import import_pyvista
+
     fields = DesignFields(load_design_file(args.design), None, None, "cpu")
     loaded = time.perf_counter()
+    try:  # what design_host does before its sampling starts: the kernel compile (where there is one) meanwhile
+        from wfab.kernels.sampling import prepare_grid_sampling
+    except ImportError:
+        prepare_grid_sampling = None
+    if prepare_grid_sampling is not None:
+        prepare_grid_sampling(fields.viewed, [e.key for e in fields.entries], "cpu")
+    import_pyvista()
     fields.sample_image(args.coarse)
     coarse = time.perf_counter()
     fields.sample_image(args.fine)
