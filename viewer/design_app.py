@@ -5,9 +5,8 @@ realization attributes and the translation chain.
 
 Every tab is a session of its own (controls, camera, probe); all share one :class:`~.sampler.SharedSampling`,
 which samples a coarse grid and then a finer one in the background while the page is served and shows its
-progress in every tab. The surface and the volume rendering are drawn in the browser (rotation and zoom
-there, at display rate); a volume cut by a section plane and dragging planes in the view are drawn on the
-server.
+progress in every tab. The surface and the volume rendering, with their section cuts, are drawn in the
+browser (rotation and zoom there, at display rate); dragging planes in the view is drawn on the server.
 """
 
 from __future__ import annotations
@@ -148,11 +147,9 @@ class DesignApp(DesignPage, WebApp):
                              printed=bool(state.colour_shown) and state.colour_as == "printed")
 
     def needs_server(self) -> bool:
-        """Whether the server must draw the view: planes dragged in it, or a volume cut by a section plane
-        (vtk.js gets no clipping planes); the surface and an uncut volume are drawn in the browser."""
-        state = self.state
-        cut = any(state[f"plane{i}_on"] for i in range(PLANES))
-        return bool(state.drag_planes) or (state.mode == "volume" and cut)
+        """Whether the server must draw the view: only to drag planes in it (VTK's plane widgets); the surface
+        and the volume (cut in its data by the section planes) are drawn in the browser."""
+        return bool(self.state.drag_planes)
 
     def redraw(self, **_) -> None:
         """Redraw the scene from the current controls and send it to the browser."""

@@ -44,7 +44,7 @@ class DesignPage:
         with self.row("Show"):
             with html.Select(v_model=("mode",), id="mode", style=SELECT_STYLE):
                 options(html, [("surface", "surface"), ("volume", "volume rendering")])
-        html.Div("{{ remote ? 'drawn on the server (a cut volume, or planes dragged in the view)' : "
+        html.Div("{{ remote ? 'drawn on the server (while planes are dragged in the view)' : "
                  "'drawn in the browser: rotate and zoom there' }}", id="drawn_where",
                  style="font-size: 11px; color: #666; margin: 0 0 4px 96px;")
         self.camera_buttons()

@@ -203,7 +203,7 @@ def clear_display_scalars(image) -> None:
 
 def _add_volume(plotter, image, settings: SceneSettings, clim) -> None:
     pv_image = _bare_grid(image)  # only the array drawn: the browser is sent the volume's every array
-    inside = np.asarray(image.point_data["sdf"]) <= 0
+    inside = (np.asarray(image.point_data["sdf"]) <= 0) & kept_by_planes(image, settings.planes)
     tf = settings.transfer
     if "rgb" in image.point_data:
         alpha = np.where(inside, int(255 * tf.opacity_high), 0).astype(np.uint8)
@@ -223,6 +223,20 @@ def _add_volume(plotter, image, settings: SceneSettings, clim) -> None:
     actor.GetProperty().SetScalarOpacityUnitDistance(float(min(image.spacing)))
     _smooth_sampling(actor.GetMapper(), float(min(image.spacing)))
     _clip_volume(actor, settings.planes)
+
+
+def kept_by_planes(image, planes: list[SectionPlane]) -> np.ndarray:
+    """Per grid point: whether it lies on the kept side of every section plane (at or below it). The volume is
+    cut in its data, so that a browser-drawn volume (vtk.js is sent no clipping planes) is cut open as well."""
+    dims = tuple(int(n) for n in image.dimensions)
+    keep = np.ones(dims[::-1], dtype=bool)  # [z, y, x]: x varies fastest, as the grid's points do
+    for plane in planes:
+        axis = AXES[plane.axis]
+        coordinates = image.origin[axis] + image.spacing[axis] * np.arange(dims[axis])
+        shape = [1, 1, 1]
+        shape[2 - axis] = dims[axis]
+        keep &= (coordinates <= plane.position + 1e-9 * max(image.spacing)).reshape(shape)
+    return keep.ravel()
 
 
 def _bare_grid(image):

@@ -1,8 +1,8 @@
 """``wfab view DESIGN`` in two browser contexts of different sizes at once (headless Chromium): each tab has
 its own state (attribute, camera, probe, picture), a new tab starts fresh, a square box is drawn square in
 both, "geometry only" shows no attribute colours, the colour bar never covers the object in any preset
-view, a preset re-applies after rotating in the browser, the probe marks where it landed, a volume is drawn in
-the browser until a plane cuts it, and a burst of redraws leaves no page error."""
+view, a preset re-applies after rotating in the browser, the probe marks where it landed, a volume, also cut by
+a plane, is drawn in the browser, and a burst of redraws leaves no page error."""
 
 import json
 import time
@@ -16,6 +16,7 @@ from viewer_browser import (
     assert_stopped_cleanly,
     near,
     need_browser,
+    set_range,
     settle,
     view_pixels,
     wait_for_picture,
@@ -222,7 +223,7 @@ def test_predicted_print_marks_what_the_printer_cannot_show(tabs):
     page.select_option("#colour_as", "requested")
 
 
-def test_volume_rendering_is_drawn_in_the_browser_until_a_plane_cuts_it(tabs):
+def test_volume_rendering_cut_by_a_plane_is_drawn_in_the_browser(tabs):
     page = tabs[1]
     page.select_option("#attribute", "shore_hardness:scalar")
     page.click("#camera_top")
@@ -234,9 +235,21 @@ def test_volume_rendering_is_drawn_in_the_browser_until_a_plane_cuts_it(tabs):
     left, top, right, bottom = object_box(surface)
     face = (slice(top + 6, bottom - 6), slice(left + 6, right - 6))
     assert volume[face].mean() > surface[face].mean() + 10  # seen through: lighter than the opaque lit face
-    page.check("#plane0_on")  # a cut volume: the server draws it
+    whole = settle(page)  # from the top: x to the right, the harder (more opaque) side x > 0 on the right
+    left, _, right, _ = object_box(whole)
+
+    def right_half(pixels):
+        return int(coloured(pixels)[:, (left + right) // 2 + 4: right + 1].sum())
+
+    page.select_option("#plane0_axis", "x")
+    set_range(page, "#plane0_pos", 500)
+    page.check("#plane0_on")  # cut at x = 0: the half x > 0 is removed
+    cut = wait_for_picture(page, lambda p: right_half(p) < right_half(whole) / 10)
+    assert right_half(whole) > 1000 and coloured(cut).sum() > 200  # the half x < 0 is still drawn
+    assert "drawn in the browser" in page.inner_text("#drawn_where")
+    page.check("#drag_planes")  # VTK's plane widgets: the server draws the view
     page.wait_for_function("document.querySelector('#drawn_where').innerText.includes('server')")
-    wait_for_picture(page, lambda p: coloured(p).sum() > 2000)
+    page.uncheck("#drag_planes")
     page.uncheck("#plane0_on")
     page.select_option("#mode", "surface")
     page.wait_for_function("document.querySelector('#drawn_where').innerText.includes('browser')")
