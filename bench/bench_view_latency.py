@@ -5,8 +5,8 @@ Measured, each from the browser's side:
   * first picture: seconds from opening the URL to a non-blank view;
   * rotation (browser): intervals between the frames vtk.js drew (WebGL draw calls seen in an animation
     frame) while dragging in the view;
-  * volume rotation: in the browser, frame intervals as above; on the server (a volume cut by a plane, or
-    an older viewer), a drag in the view to the next changed picture;
+  * volume and cut volume rotation: in the browser, frame intervals as above; on the server (an older
+    viewer), a drag in the view to the next changed picture;
   * plane / attribute / geometry-only / volume: a control change to a changed picture (screenshot polling,
     whose own cost, printed as ``poll``, bounds the resolution).
 
@@ -116,17 +116,25 @@ def measure(page, repeats: int) -> None:
     volume = [time_to_change(page, lambda: page.select_option("#mode", "volume"))]
     where = drawn_where(page)
     report(f"surface -> volume ({where}) picture", volume)
+    volume_rotation(page, "volume", repeats)
+    page.check("#plane0_on")
+    time.sleep(2.0)
+    volume_rotation(page, "cut volume", repeats)
+    page.uncheck("#plane0_on")
+    page.select_option("#mode", "surface")
+
+
+def volume_rotation(page, name: str, repeats: int) -> None:
+    """Rotating the volume: frame intervals where the browser draws it, drag -> picture where the server does."""
+    where = drawn_where(page)
     if where == "browser":
         time.sleep(1.0)
         intervals = browser_rotation(page)
-        report("volume rotation (browser), frame interval", intervals, "ms")
+        report(f"{name} rotation (browser), frame interval", intervals, "ms")
         print(f"{'':34s} {len(intervals) + 1} frames drawn during the drag")
-        page.check("#plane0_on")  # a cut volume is drawn on the server
-        time.sleep(2.0)
-    report(f"volume rotation ({drawn_where(page)}), drag -> picture",
+        return
+    report(f"{name} rotation (server), drag -> picture",
            [time_to_change(page, lambda: drag(page, 60, 0, 5)) for _ in range(repeats)])
-    page.uncheck("#plane0_on")
-    page.select_option("#mode", "surface")
 
 
 def drawn_where(page) -> str:
