@@ -13,11 +13,12 @@ import logging
 import os
 import re
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 
 from wfab.errors import MissingDependencyError, PlanError
 
 THREADS_ENV = "WFAB_CLUSTER_THREADS"
+LOCAL_RESTART_WAIT = "300s"  # how long a local cluster waits for a dead worker's nanny to restart it
 _LOCAL = re.compile(r"^local(?::(\d+))?$")
 
 
@@ -105,19 +106,25 @@ def cluster_client(spec) -> Iterator[object]:
     """A ``distributed.Client`` for a ``--cluster`` value (a local cluster is closed afterwards)."""
     distributed = require_distributed()
     kind, count = parse_cluster(spec)
-    cluster = local_cluster(count) if kind == "local" else None
-    try:
-        client = distributed.Client(cluster if cluster is not None else spec.strip(), timeout="30s")
-    except OSError as error:
-        if cluster is not None:
-            cluster.close()
-        raise PlanError(f"cannot reach the Dask scheduler at {spec} ({error})", "--cluster",
-                        "check the address and that the scheduler runs") from error
-    try:
-        if cluster is not None:
-            client.wait_for_workers(len(cluster.worker_spec))  # every worker up before the first task
-        yield client
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+    import dask
+
+    # A local cluster closes the nanny of a worker that died when no process of that name is back within this
+    # time (Dask's default, 15 s, is shorter than a worker's restart on a loaded machine): then it stays gone.
+    local = kind == "local"  # (dask.config.set takes effect when made, so only made for a local cluster)
+    with dask.config.set({"distributed.deploy.lost-worker-timeout": LOCAL_RESTART_WAIT}) if local else nullcontext():
+        cluster = local_cluster(count) if kind == "local" else None
+        try:
+            client = distributed.Client(cluster if cluster is not None else spec.strip(), timeout="30s")
+        except OSError as error:
+            if cluster is not None:
+                cluster.close()
+            raise PlanError(f"cannot reach the Dask scheduler at {spec} ({error})", "--cluster",
+                            "check the address and that the scheduler runs") from error
+        try:
+            if cluster is not None:
+                client.wait_for_workers(len(cluster.worker_spec))  # every worker up before the first task
+            yield client
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
