@@ -480,7 +480,7 @@ class MexRun:
         self.report.dwell_s += float(timeline["dwell"].sum())
         self.report.dwells += int(np.count_nonzero(timeline["dwell"]))
         self.report.temperature_commands += len(commands)
-        for m, length in zip(moves, path_sums(arrays.length, arrays.counts).tolist(), strict=True):
+        for m, length in zip(moves, arrays.path_lengths.tolist(), strict=True):
             self.report.length_by_type[m.path.kind] += length
         self.report.flow_deviation = max([self.report.flow_deviation, *(m.flow_deviation for m in moves)])
 
@@ -496,7 +496,8 @@ class MexRun:
         starts = np.array([m.points[0] for m in moves])
         travels, at = travel_lines(*(starts + np.asarray(plan.offset[:2])).T, w._travel_feed())
         keys = sorted(set(commands) | set(mixes))
-        retract, dwell = timeline["retract"].tolist(), timeline["dwell"]
+        retract, dwell = timeline["retract"].tolist(), timeline["dwell"].tolist()
+        lengths = timeline["arrays"].path_lengths.tolist()
         entry, feature = 0, None
         for index, m in enumerate(moves):
             if m.path.tool != self.tool:
@@ -512,7 +513,7 @@ class MexRun:
                 w.feature(m.path.kind, width)
                 feature = (m.path.kind, width)
             if plan.fields.has_temperature and len(m.temperature):
-                w.write(f";REQUESTED_T:{float(m.temperature @ m.length) / max(float(m.length.sum()), 1e-9):.2f}")
+                w.write(f";REQUESTED_T:{float(m.temperature @ m.length) / max(lengths[index], 1e-9):.2f}")
             count = len(m.length)
             before = {}
             if lines_between(keys, entry, entry + 1 + count):
@@ -539,7 +540,8 @@ class MexRun:
         feeds = np.minimum(feed, cap / np.maximum(flow, 1e-9))  # guarantee the melt cap per move
         slower = length / feeds - length / feed
         r = self.report
-        r.time_s = accumulate(r.time_s, path_sums(slower, counts))
+        if slower.any():  # (a path slowed nowhere adds exactly 0)
+            r.time_s = accumulate(r.time_s, path_sums(slower, counts))
         r.max_volumetric = max(r.max_volumetric, float((feeds * beads * flow).max(initial=0)))
         r.filament_mm = accumulate(r.filament_mm, path_sums(e, counts))
         return e, feeds

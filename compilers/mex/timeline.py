@@ -12,6 +12,7 @@ doubles path by path.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -39,6 +40,11 @@ class LayerArrays:
         return cls(counts, np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64),
                    np.concatenate([m.length for m in moves]), np.concatenate([m.temperature for m in moves]),
                    np.concatenate([m.flow for m in moves]))
+
+    @cached_property
+    def path_lengths(self) -> np.ndarray:
+        """Each path's length (mm), as ``m.length.sum()`` gives it."""
+        return path_sums(self.length, self.counts)
 
     @property
     def travel_entries(self) -> np.ndarray:
@@ -136,7 +142,7 @@ def layer_timeline(moves: list[PathMoves], here: np.ndarray, arrays: LayerArrays
     r = p.retraction
     overhead = 2 * r.get("length_mm", 0) / r["speed_mm_s"] + 2 * r.get("z_hop_mm", 0) / p.speeds["z"]
     travel_t = travel / p.speeds["travel"] + np.where(retract, overhead, 0.0)
-    extrude_t = path_sums(arrays.length, arrays.counts) / np.maximum(feeds, 1e-9)
+    extrude_t = arrays.path_lengths / np.maximum(feeds, 1e-9)
     factor = slowdown(float(extrude_t.sum()), float(travel_t.sum()))
     feeds = np.where(factor < 1, np.maximum(feeds * factor, np.minimum(feeds, p.fan["min_speed_mm_s"])), feeds)
     entries, travels, steps = len(arrays.length) + len(moves), arrays.travel_entries, arrays.move_entries
