@@ -128,6 +128,8 @@ def density_keep(sdf: np.ndarray, solid: np.ndarray, density: np.ndarray, frame:
     dens_o = density if axis == 0 else density.T
     coords = line_positions(cross_origin, cross_pitch, values.shape[0], width)
     index = np.round(coords / width - 0.5)[:, None]
+    if dens_o.size and dens_o.min() == dens_o.max():  # one density: every column of a line gets the same value
+        dens_o = dens_o[:, :1]
     fraction = np.clip(_line_field(dens_o, cross_origin, cross_pitch, coords) / 100.0, 0.0, 1.0)
     selected = np.floor((index + 1) * fraction + 1e-9) > np.floor(index * fraction + 1e-9)
     if line_solid is None:
