@@ -30,6 +30,16 @@ def _stop(signum, frame) -> None:
     os._exit(130)
 
 
+def hand_over(handler) -> object:
+    """Put ``handler`` in place of the start-up stop in one step (no moment without either), for a command
+    that keeps stopping at once while it starts; returns the handler to restore once it is started."""
+    global _previous
+    current = signal.signal(signal.SIGINT, handler)
+    restore = _previous if _previous is not None else current
+    _previous = None
+    return restore
+
+
 def release() -> None:
     """Put back the handler that was there before (the CLI's own Ctrl-C handling takes over)."""
     global _previous

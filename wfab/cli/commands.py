@@ -323,7 +323,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser(target_in(argv) if compiling else None, compiling).parse_args(argv)
     if not args.debug:
         _quiet_third_party()
-    start_up.release()  # from here each command handles Ctrl-C itself
+    if args.command != "view":  # view takes the start-up stop over itself (start_up.hand_over)
+        start_up.release()  # from here each command handles Ctrl-C itself
     try:
         return COMMANDS[args.command](args)
     except BrokenPipeError:

@@ -10,6 +10,8 @@ import signal
 import sys
 from pathlib import Path
 
+from wfab import start_up
+
 GCODE_SUFFIXES = (".gcode", ".gco", ".g")
 
 
@@ -53,7 +55,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     During start-up (imports, reading, the first sampling) Ctrl-C ends the process at once with exit code
     130: nothing is served or written yet, and leaving straight away (not by an exception unwinding through
     native libraries that are starting threads) is the clean stop."""
-    previous = signal.signal(signal.SIGINT, _stop_during_start_up)
+    previous = start_up.hand_over(_stop_during_start_up)
     try:
         host = build_view_app(args)
         from wfab.viewer.sessions import quiet_disconnect_logs
