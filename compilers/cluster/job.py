@@ -72,6 +72,18 @@ class _MergedInkjetRun(InkjetRun):
         self.plan, self.out, self.voxels = plan, out, voxels
 
 
+def remove_job_folder(staging: Path, tries: int = 100) -> None:
+    """Remove a job's staging folder although tasks still running elsewhere may be making their work folders in it
+    (a job that failed leaves the other running tasks going): a pass that meets a folder made after it listed
+    the contents leaves that part behind, so pass again until it is gone. Tasks never make the staging or
+    records folder (only folders inside them), so once a pass removes it nothing brings it back."""
+    for _ in range(tries):
+        shutil.rmtree(staging, ignore_errors=True)
+        if not staging.exists():
+            return
+        time.sleep(0.01)
+
+
 def job_key(document: dict, options, target: str, out: Path) -> str:
     """The content key of a cluster compile: same design, options, target and output give the same key."""
     text = json.dumps([document["key"], repr(options), target, str(out)])
@@ -133,7 +145,7 @@ class ClusterJob:
             manifest = self._finish(records, started)
         except WfabError as error:
             if not isinstance(error, (ClusterError, CompileCancelled)):
-                shutil.rmtree(self.staging, ignore_errors=True)
+                remove_job_folder(self.staging)
             raise
         except KeyboardInterrupt as interrupt:
             raise CompileCancelled("compile cancelled; no output was written (finished tasks are kept)",
@@ -219,7 +231,7 @@ class ClusterJob:
             manifest.data["timings"].update(self._task_timings(records))
             manifest.data["png_compressor"] = self.job.options.compressor  # slice bytes depend on it
             manifest.write(final / "manifest.json")
-        shutil.rmtree(self.staging, ignore_errors=True)
+        remove_job_folder(self.staging)  # a duplicate of a finished task may still be running
         self.progress("encode", 1.0)
         return manifest
 

@@ -373,6 +373,29 @@ def test_an_error_on_a_worker_reaches_the_caller_and_leaves_nothing(client, tmp_
     no_leftovers(tmp_path)
 
 
+def test_a_failed_jobs_folder_goes_although_a_running_task_makes_its_work_folder(tmp_path, monkeypatch):
+    """After an error the client removes the job's folder while tasks still running elsewhere may make their work
+    folders in it. A task that makes one after the removal listed ``.wfab-tasks`` (forced here, just before that
+    folder is removed) left the job's folder behind in a shuffled run; the removal passes again until it is gone."""
+    from wfab.compilers.cluster.job import remove_job_folder
+    from wfab.compilers.cluster.records import records_folder
+
+    staging = tmp_path / ".out.partial-cluster-0123"
+    records_folder(staging).mkdir(parents=True)
+    rmdir, made = os.rmdir, []
+
+    def rmdir_after_a_task_made_its_folder(path, *args, **kwargs):
+        if str(path).endswith(".wfab-tasks") and not made:
+            made.append(records_folder(staging) / "work-0000000-0a1b2c3d")
+            made[0].mkdir()  # as a task makes it: never its parents
+            (made[0] / "slice_00000.png").write_bytes(b"x")
+        return rmdir(path, *args, **kwargs)
+
+    monkeypatch.setattr(os, "rmdir", rmdir_after_a_task_made_its_folder)
+    remove_job_folder(staging)
+    assert made and not staging.exists()
+
+
 def test_cluster_values_and_unsupported_targets_are_clear_errors(tmp_path):
     assert parse_cluster("local") == ("local", None) and parse_cluster("local:3") == ("local", 3)
     assert parse_cluster("tcp://10.0.0.1:8786") == ("remote", None)
