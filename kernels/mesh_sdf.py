@@ -25,8 +25,8 @@ import warp as wp
 from wfab.errors import PlanError, VolumeReadError
 from wfab.kernels.mesh_tiles import (
     MeshFaces,
-    _build_tiles_kernel,
     build_tiles,
+    build_tiles_kernel,
     corner_faces,
     face_planes,
     mesh_tile_distance,
@@ -158,7 +158,7 @@ def start_loading_grid_kernels(source: str, device) -> None:
         start_loading(_cast_columns_kernel, device)
         start_loading(_fill_columns_kernel, device)
     if any(name in source for name in TILE_FUNCTIONS):
-        start_loading(_build_tiles_kernel, device)
+        start_loading(build_tiles_kernel, device)
 
 
 @dataclass

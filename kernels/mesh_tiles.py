@@ -144,7 +144,7 @@ def _insert_candidate(tiles: wp.array4d(dtype=wp.float32), tz: int, ty: int, tx:
 
 
 @wp.kernel
-def _build_tiles_kernel(mesh: wp.uint64, faces: MeshFaces, centre0: wp.vec3, spacing: wp.vec3, dims: wp.vec3i,
+def build_tiles_kernel(mesh: wp.uint64, faces: MeshFaces, centre0: wp.vec3, spacing: wp.vec3, dims: wp.vec3i,
                         shape: wp.vec3i, slack: float, band: float, tiles: wp.array4d(dtype=wp.float32)):
     tz, ty, tx = wp.tid()
     k0 = tz * dims[0]
@@ -345,7 +345,7 @@ def build_tiles(mesh: wp.Mesh, faces: MeshFaces, centre_mm, spacing_mm, shape_zy
     extent = float(np.abs(centre).max() + np.abs(spacing * np.array(shape[::-1])).max())
     slack = 1.0e-5 + 1.0e-6 * extent
     tiles = wp.zeros((*counts, STRIDE), dtype=wp.float32, device=device)
-    kernel = loaded(_build_tiles_kernel, device)
+    kernel = loaded(build_tiles_kernel, device)
     wp.launch(kernel, counts, [mesh.id, faces, wp.vec3(*centre), wp.vec3(*spacing), wp.vec3i(*dims),
                                wp.vec3i(*shape), float(slack), float(min(band, 1.0e30))],
               outputs=[tiles], device=device)
