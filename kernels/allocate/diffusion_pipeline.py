@@ -122,14 +122,26 @@ class LayerPipeline:
         self._helper_seconds = 0.0
         workers = [threading.Thread(target=self._work, args=(t, queues[t]), name=f"wfab-diffusion-{t}")
                    for t in range(1, len(queues))]
-        for worker in workers:
-            worker.start()
-        self._work(0, queues[0])
-        for worker in workers:
-            worker.join()
+        try:
+            for worker in workers:
+                worker.start()
+            self._work(0, queues[0])
+            for worker in workers:
+                worker.join()
+        except BaseException as error:  # Ctrl-C at any moment of this thread: the helpers must not wait on
+            self._fail(error)           # a band it will never scan (they would keep the process from ending)
+            for worker in workers:
+                if worker.is_alive():
+                    worker.join()
+            raise
         if self._failed is not None:
             raise self._failed
         return self._helper_seconds
+
+    def _fail(self, error: BaseException) -> None:
+        with self._ready:
+            self._failed = self._failed or error
+            self._ready.notify_all()
 
     def _work(self, thread: int, queue: list[Band]) -> None:
         tick = time.thread_time() if thread else 0.0
@@ -142,9 +154,7 @@ class LayerPipeline:
                     self._done[band.layer] = band.r1
                     self._ready.notify_all()
         except BaseException as error:  # noqa: BLE001 (re-raised by run on the calling thread)
-            with self._ready:
-                self._failed = self._failed or error
-                self._ready.notify_all()
+            self._fail(error)
         finally:
             if thread:
                 with self._ready:

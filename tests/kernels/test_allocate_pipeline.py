@@ -7,6 +7,8 @@ too early changes labels deterministically; the tests loosening each rule show t
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import pytest
 import warp as wp
@@ -145,3 +147,31 @@ def test_bad_pipeline_options_are_plan_errors(options):
 def test_one_thread_or_sequential_is_the_one_launch_scan():
     assert make_allocator("error-diffusion", (4, 5, 6), 2, device="cpu", threads=1).schedule == "sequential"
     assert make_allocator("error-diffusion", (4, 5, 6), 2, device="cpu", threads=2).schedule == "pipelined"
+
+
+@pytest.mark.parametrize("where", ["before the first band", "after the first band"])
+def test_an_interrupt_of_the_calling_thread_leaves_no_helper_waiting(monkeypatch, where):
+    """Ctrl-C lands on the calling thread at any moment (here: as it starts, or once it has scanned a band):
+    run() raises it after the helper has stopped; a helper left waiting on a band that will never come keeps
+    the process from ending after `wfab: compile cancelled`."""
+    scanned = []
+    pipeline = dp.LayerPipeline(scan=lambda layer, r0, r1, carries, thread: scanned.append((thread, layer)),
+                                threads=2, band_rows=4)
+    real = pipeline._work
+
+    def interrupted(thread, queue):
+        if thread == 0:
+            if where == "after the first band":
+                real(thread, queue[:1])
+            raise KeyboardInterrupt
+        real(thread, queue)
+
+    monkeypatch.setattr(pipeline, "_work", interrupted)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            pipeline.run(np.ones((4, 16, 8), bool), 0)
+        helpers = [t for t in threading.enumerate() if t.name.startswith("wfab-diffusion")]
+        assert not helpers, "a helper thread is still waiting"
+        assert all(layer % 2 == 1 for thread, layer in scanned if thread == 1)
+    finally:
+        pipeline._fail(KeyboardInterrupt())  # frees a helper a broken run() left waiting, so the suite can end
