@@ -22,15 +22,13 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import os
 import shutil
 import statistics
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 from budget import Run, folder_bytes, load_average, stage_table
+from compare import measure, variants
 
 import wfab as wf
 
@@ -74,19 +72,14 @@ def compile_in_process(args, design, dither: str, out: Path) -> dict:
 def compile_with_cli(args, dither: str, out: Path, site: str | None = None) -> tuple[dict, dict]:
     """``wfab compile`` of the Shore bar's design file in a fresh process (the wfab installed at ``site`` when
     given, else this checkout); returns its manifest and the child's wall, CPU seconds and peak RSS."""
-    design_file = Path(args.out) / "bench_design.py"
+    design_file = Path(args.out).resolve() / "bench_design.py"
+    out = out.resolve()
     design_file.write_text(DESIGN_FILE.format(size=tuple(float(v) for v in args.size.split(",")), shape=args.shape))
     command = [sys.executable, "-m", "wfab", "compile", str(design_file), "--target", "inkjet", "-o", str(out),
                "--force", "--quiet", "--set", f"dither={dither}", "--set", f"device={args.device}",
                "--set", "gcvf=false", "--set", f"fidelity={str(not args.no_fidelity).lower()}"]
-    env = dict(os.environ, PYTHONPATH=site) if site else None
-    started = time.perf_counter()
-    child = subprocess.Popen(command, env=env, cwd=Path(args.out) if site else None, stdout=subprocess.DEVNULL)
-    _, status, usage = os.wait4(child.pid, 0)
-    wall = time.perf_counter() - started
-    if status != 0:
-        raise SystemExit(f"wfab compile ({site or 'checkout'}) failed with status {status}")
-    budget = {"wall": wall, "cpu": usage.ru_utime + usage.ru_stime, "rss_mib": usage.ru_maxrss / 1024}
+    run = measure(variants(site)[0], command[1:], timeout=1800)
+    budget = {"wall": run["wall_s"], "cpu": run["cpu_s"], "rss_mib": run["peak_mib"]}
     return json.loads((out / "manifest.json").read_text()), budget
 
 

@@ -26,11 +26,12 @@ import os
 import resource
 import runpy
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from compare import measure, variants
 
 import wfab as wf
 
@@ -111,7 +112,7 @@ def compare(old_site: Path, rounds: int, example: str, device: str) -> None:
                 run = _cli(name, old_site, ROOT / "examples" / example, Path(folder) / f"{name}-{i}", device)
                 runs[name].append(run)
                 print(f"{name} round {i}: {run['wall']:.2f} s wall, {run['cpu']:.2f} CPU-s, peak RSS "
-                      f"{run['rss_mib']:.0f} MiB, load {run['load']:.1f}; stages {json.dumps(run['stages'])}",
+                      f"{run['rss_mib']:.0f} MiB, load {run['load']}; stages {json.dumps(run['stages'])}",
                       flush=True)
     hashes = {r["sha256"] for r in runs["old"] + runs["new"]}
     med = {name: {k: statistics.median(r[k] for r in rs) for k in ("wall", "cpu", "rss_mib")}
@@ -132,24 +133,14 @@ def compare(old_site: Path, rounds: int, example: str, device: str) -> None:
 
 def _cli(name: str, old_site: Path, design: Path, out: Path, device: str) -> dict:
     """One ``wfab compile`` in a fresh process: the old code from ``old_site``, else this checkout."""
-    env = dict(os.environ)
-    env.pop("PYTHONPATH", None)
-    if name == "old":
-        env["PYTHONPATH"] = str(old_site)
-    command = [sys.executable, "-m", "wfab", "compile", str(design), "--target", "mex", "--workflow", "foaming-tpu",
-               "-o", str(out), "--device", device, "--quiet"]
-    load = os.getloadavg()[0]
-    start = time.perf_counter()
-    child = subprocess.Popen(command, cwd=tempfile.gettempdir(), env=env, stdout=subprocess.DEVNULL,
-                             stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(child.pid, 0)
-    wall = time.perf_counter() - start
-    errors = child.stderr.read().decode()
-    child.stderr.close()
-    if status != 0:
-        raise SystemExit(f"{name}: wfab compile failed: {errors.strip()[-400:]}")
+    command = ["-m", "wfab", "compile", str(design), "--target", "mex", "--workflow", "foaming-tpu", "-o", str(out),
+               "--device", device, "--quiet"]
+    try:
+        run = measure(variants(str(old_site) if name == "old" else None)[0], command, timeout=1800)
+    except RuntimeError as error:
+        raise SystemExit(f"{name}: wfab compile failed: {str(error)[-400:]}") from error
     report = json.loads((out / "report.json").read_text())
-    return {"wall": wall, "cpu": usage.ru_utime + usage.ru_stime, "rss_mib": usage.ru_maxrss / 1024, "load": load,
+    return {"wall": run["wall_s"], "cpu": run["cpu_s"], "rss_mib": run["peak_mib"], "load": run["load"],
             "stages": report.get("stage_seconds", {}),
             "sha256": hashlib.sha256((out / "print.gcode").read_bytes()).hexdigest()}
 

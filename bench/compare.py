@@ -2,8 +2,8 @@
 process of the landed code (``PYTHONPATH=SITE``, started outside the checkout so it is not picked up) and of
 this checkout, and prints the ratio of their medians beside the load average.
 
-A child prints one JSON object as its last line of output; :func:`measure` adds the child's wall time, CPU
-seconds (its own and its children's) and peak RSS as the parent saw them.
+A child may print one JSON object as its last line of output; :func:`measure` adds the child's wall time, CPU
+seconds (its own and its children's) and peak RSS, from ``wait4``.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,27 +47,46 @@ def fresh_caches(root: str | Path) -> dict:
     return {"WARP_CACHE_PATH": str(root / "warp"), "WFAB_CACHE_DIR": str(root / "wfab")}
 
 
-def _children() -> tuple[float, float]:
-    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024
-
-
 def measure(variant: Variant, argv: list[str], env: dict | None = None, timeout: float = 300.0) -> dict:
-    """Run ``python3 argv`` as ``variant``; its JSON line plus ``wall_s``, ``cpu_s``, ``peak_mib``, ``load``."""
+    """Run ``python3 argv`` as ``variant``; its JSON line plus ``wall_s``, ``cpu_s``, ``peak_mib`` (that child's
+    own, from ``wait4``) and ``load``."""
     environ = {**os.environ, **variant.env, **(env or {})}
-    cpu0, _ = _children()
     load = os.getloadavg()[0]
-    started = time.perf_counter()
-    done = subprocess.run([sys.executable, *argv], cwd=variant.cwd, env=environ, capture_output=True, text=True,
-                          timeout=timeout)
-    wall = time.perf_counter() - started
-    cpu1, peak = _children()
-    if done.returncode != 0:
-        raise RuntimeError(f"{variant.name}: {' '.join(argv)} failed:\n{done.stderr[-2000:]}")
-    lines = [line for line in done.stdout.splitlines() if line.startswith("{")]
-    result = json.loads(lines[-1]) if lines else {}
-    return {**result, "wall_s": wall, "cpu_s": cpu1 - cpu0, "peak_mib": result.get("peak_mib", peak),
+    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+        started = time.perf_counter()
+        child = subprocess.Popen([sys.executable, *argv], cwd=variant.cwd, env=environ, stdout=out, stderr=err)
+        status, usage = _wait(child, timeout)
+        wall = time.perf_counter() - started
+        out.seek(0), err.seek(0)
+        stdout, stderr = out.read(), err.read()
+    if status != 0:
+        raise RuntimeError(f"{variant.name}: {' '.join(argv)} failed:\n{stderr[-2000:]}")
+    result = _last_json(stdout)
+    return {**result, "wall_s": wall, "cpu_s": usage.ru_utime + usage.ru_stime,
+            "peak_mib": result.get("peak_mib", usage.ru_maxrss / 1024),
             "load": f"{load:.2f}->{os.getloadavg()[0]:.2f}/{os.cpu_count()}"}
+
+
+def _wait(child: subprocess.Popen, timeout: float):
+    """(exit status, resource usage) of ``child`` alone; killed after ``timeout`` seconds."""
+    timer = threading.Timer(timeout, child.kill)
+    timer.start()
+    try:
+        _, status, usage = os.wait4(child.pid, 0)
+    finally:
+        timer.cancel()
+    child.returncode = os.waitstatus_to_exitcode(status)
+    return child.returncode, usage
+
+
+def _last_json(stdout: str) -> dict:
+    for line in reversed(stdout.splitlines()):
+        if line.startswith("{") and line.rstrip().endswith("}"):
+            try:
+                return json.loads(line)
+            except json.JSONDecodeError:
+                continue
+    return {}
 
 
 def report(results: dict[str, list[dict]], keys: list[str], higher_is_better: tuple[str, ...] = ()) -> None:
